@@ -1,0 +1,206 @@
+//! SPH pair terms (spec equations.md §2, §3, §6.1, §6.3). Each function adds one batch of
+//! pairs (a, b_1..b_W) to per-particle accumulators; `a` is broadcast across the lanes.
+//! Kernel gradients are evaluated once per pair in [`PairKernel`] and shared by every term.
+
+use crate::cubic::{f_and_df, NORM};
+use crate::lane::Lane;
+
+/// Sums for the h–ρ iteration and the velocity derivatives of particle a, gathered with
+/// its own h_a (spec §2). Divide by the normalisation in [`DensitySums::finish`].
+#[derive(Clone, Copy)]
+pub struct DensitySums<L> {
+    /// Σ m_b f(q_ab)
+    pub rho: L,
+    /// Σ m_b [3f + q f'](q_ab)
+    pub dwdh: L,
+    /// Σ m_b (v_ab·r̂) f'(q_ab)
+    pub divv: L,
+    /// Σ m_b (v_ab × r̂) f'(q_ab)
+    pub curlv: [L; 3],
+    /// neighbour count: pairs with r < 2h_a (self included)
+    pub count: usize,
+}
+
+impl<L: Lane> Default for DensitySums<L> {
+    fn default() -> Self {
+        let z = L::splat(0.0);
+        Self {
+            rho: z,
+            dwdh: z,
+            divv: z,
+            curlv: [z; 3],
+            count: 0,
+        }
+    }
+}
+
+/// The reduced, normalised sums for one particle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DensityResult {
+    /// ρ_sum(h) = Σ m_b W(r_ab, h)
+    pub rho_sum: f64,
+    /// ∂ρ_sum/∂h = Σ m_b ∂W/∂h
+    pub drho_dh: f64,
+    /// Σ m_b v_ab·∇_a W_ab(h), before the −1/(Ωρ) factor
+    pub divv_sum: f64,
+    /// Σ m_b v_ab × ∇_a W_ab(h), before the −1/(Ωρ) factor
+    pub curlv_sum: [f64; 3],
+    /// neighbours inside 2h, self included
+    pub count: usize,
+}
+
+impl<L: Lane> DensitySums<L> {
+    /// Adds a batch of pairs: separations d = r_a − r_b, velocity differences v_ab, masses.
+    #[inline(always)]
+    pub fn add(&mut self, d: [L; 3], dv: [L; 3], mb: L, h_inv: L) {
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let r = r2.sqrt();
+        let q = r * h_inv;
+        let (f, df) = f_and_df(q);
+        let rinv = L::splat(1.0) / r.max(L::splat(1e-300));
+        let mdf_r = mb * df * rinv;
+        self.rho += mb * f;
+        self.dwdh += mb * (L::splat(3.0) * f + q * df);
+        self.divv += mdf_r * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+        self.curlv[0] += mdf_r * (dv[1] * d[2] - dv[2] * d[1]);
+        self.curlv[1] += mdf_r * (dv[2] * d[0] - dv[0] * d[2]);
+        self.curlv[2] += mdf_r * (dv[0] * d[1] - dv[1] * d[0]);
+        self.count += L::count(q.lt(L::splat(2.0)));
+    }
+
+    /// Reduces the lanes and applies the kernel normalisation for smoothing length h.
+    pub fn finish(&self, h: f64) -> DensityResult {
+        let h3 = h * h * h;
+        let h4 = h3 * h;
+        DensityResult {
+            rho_sum: NORM * self.rho.sum() / h3,
+            drho_dh: -NORM * self.dwdh.sum() / h4,
+            divv_sum: NORM * self.divv.sum() / h4,
+            curlv_sum: [
+                NORM * self.curlv[0].sum() / h4,
+                NORM * self.curlv[1].sum() / h4,
+                NORM * self.curlv[2].sum() / h4,
+            ],
+            count: self.count,
+        }
+    }
+}
+
+/// Geometry and kernel gradients of a batch of pairs, evaluated once and shared by every
+/// force term: r̂_ab, F_ab(h_a) and F_ab(h_b) (spec §1: ∇_a W_ab(h) = r̂ F_ab(h)).
+#[derive(Clone, Copy)]
+pub struct PairKernel<L> {
+    pub rhat: [L; 3],
+    pub r: L,
+    /// F_ab(h_a) = f'(r/h_a)/(π h_a⁴), zero beyond 2h_a
+    pub grad_a: L,
+    /// F_ab(h_b)
+    pub grad_b: L,
+}
+
+impl<L: Lane> PairKernel<L> {
+    #[inline(always)]
+    pub fn new(d: [L; 3], h_inv_a: L, h_inv_b: L) -> Self {
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let r = r2.sqrt();
+        let rinv = L::splat(1.0) / r.max(L::splat(1e-300));
+        Self {
+            rhat: [d[0] * rinv, d[1] * rinv, d[2] * rinv],
+            r,
+            grad_a: gradient(r, h_inv_a),
+            grad_b: gradient(r, h_inv_b),
+        }
+    }
+}
+
+/// F(r, h) = f'(r/h)/(π h⁴), taking 1/h.
+#[inline(always)]
+pub fn gradient<L: Lane>(r: L, h_inv: L) -> L {
+    let h_inv2 = h_inv * h_inv;
+    f_and_df(r * h_inv).1 * (L::splat(NORM) * h_inv2 * h_inv2)
+}
+
+/// What the hydrodynamic force needs to know of one particle of a pair.
+#[derive(Clone, Copy)]
+pub struct HydroSide<L> {
+    pub v: [L; 3],
+    pub h_inv: L,
+    /// P/(Ω ρ²), the grad-h pressure term
+    pub p_term: L,
+    /// 1/Ω
+    pub omega_inv: L,
+    pub rho: L,
+    pub pressure: L,
+    /// signal speed of the dissipation (sound speed in hydro, fast speed in MHD)
+    pub c_sig: L,
+    /// viscosity parameter α
+    pub alpha: L,
+    pub u: L,
+}
+
+/// Switches of the dissipation terms, constant over a loop.
+#[derive(Clone, Copy, Debug)]
+pub struct Dissipation {
+    /// artificial conductivity α_u (0 switches it off)
+    pub alpha_u: f64,
+    /// conductivity signal speed |w_ab| (self-gravitating runs) instead of sqrt(|ΔP|/ρ̄)
+    pub conductivity_vsig_w: bool,
+}
+
+/// Force accumulators of particle a.
+#[derive(Clone, Copy)]
+pub struct HydroAcc<L> {
+    pub a: [L; 3],
+    pub du: L,
+}
+
+impl<L: Lane> Default for HydroAcc<L> {
+    fn default() -> Self {
+        let z = L::splat(0.0);
+        Self { a: [z; 3], du: z }
+    }
+}
+
+/// Adds the grad-h pressure force and pdV work (spec §3), the sphNG-form artificial
+/// viscosity (spec §6.1, "β = 2α") and the artificial conductivity (spec §6.3) of a batch.
+#[inline(always)]
+pub fn hydro_pair<L: Lane>(
+    k: &PairKernel<L>,
+    mb: L,
+    a: &HydroSide<L>,
+    b: &HydroSide<L>,
+    diss: &Dissipation,
+    acc: &mut HydroAcc<L>,
+) {
+    let zero = L::splat(0.0);
+    let half = L::splat(0.5);
+    let dv = [a.v[0] - b.v[0], a.v[1] - b.v[1], a.v[2] - b.v[2]];
+    let w = dv[0] * k.rhat[0] + dv[1] * k.rhat[1] + dv[2] * k.rhat[2];
+    // pressure: −Σ m_b [P_a/(Ω_aρ_a²) F_a + P_b/(Ω_bρ_b²) F_b] r̂
+    let f_pressure = a.p_term * k.grad_a + b.p_term * k.grad_b;
+    // viscosity, w < 0 only: Π = ᾱ w (2w − v̄_s)/ρ̄, F̄ = ½ [F_a/Ω_a + F_b/Ω_b]
+    let grad_mean = half * (k.grad_a * a.omega_inv + k.grad_b * b.omega_inv);
+    let rho_mean = half * (a.rho + b.rho);
+    let alpha_mean = half * (a.alpha + b.alpha);
+    let v_sig = half * (a.c_sig + b.c_sig);
+    let pi_visc = L::select(
+        w.lt(zero),
+        alpha_mean * w * (L::splat(2.0) * w - v_sig) / rho_mean,
+        zero,
+    );
+    let f_total = mb * (f_pressure + pi_visc * grad_mean);
+    acc.a[0] -= f_total * k.rhat[0];
+    acc.a[1] -= f_total * k.rhat[1];
+    acc.a[2] -= f_total * k.rhat[2];
+    let mut du = mb * (a.p_term * w * k.grad_a + half * pi_visc * w * grad_mean);
+    if diss.alpha_u > 0.0 {
+        let v_sig_u = if diss.conductivity_vsig_w {
+            w.abs()
+        } else {
+            ((a.pressure - b.pressure).abs() / rho_mean).sqrt()
+        };
+        let grad_rho = half * (k.grad_a * a.omega_inv / a.rho + k.grad_b * b.omega_inv / b.rho);
+        du += mb * L::splat(diss.alpha_u) * v_sig_u * (a.u - b.u) * grad_rho;
+    }
+    acc.du += du;
+}

@@ -1,0 +1,178 @@
+//! The `Lane` abstraction: one code path for the SIMD batch (`f64x8`) and the
+//! scalar reference (`f64`). Every per-pair formula in this crate is written once,
+//! generic over `Lane`; the scalar instantiation is the reference the tests hold
+//! the SIMD instantiation to.
+
+use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+use wide::f64x8;
+
+/// A batch of `WIDTH` f64 values evaluated in lock-step.
+pub trait Lane:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+{
+    /// Comparison result, one flag per lane.
+    type Mask: Copy;
+    /// Number of pairs handled by one batch.
+    const WIDTH: usize;
+
+    fn splat(v: f64) -> Self;
+    /// Loads `WIDTH` consecutive values from `s` starting at `i` (`s.len() >= i + WIDTH`).
+    fn load(s: &[f64], i: usize) -> Self;
+    fn lt(self, other: Self) -> Self::Mask;
+    fn gt(self, other: Self) -> Self::Mask;
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// `mask ? if_true : if_false`, lane by lane.
+    fn select(mask: Self::Mask, if_true: Self, if_false: Self) -> Self;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    fn max(self, other: Self) -> Self;
+    fn min(self, other: Self) -> Self;
+    /// Sum over lanes, in a fixed order (results never depend on threads).
+    fn sum(self) -> f64;
+    /// Maximum over lanes.
+    fn hmax(self) -> f64;
+    /// Number of lanes whose flag is set.
+    fn count(mask: Self::Mask) -> usize;
+}
+
+impl Lane for f64 {
+    type Mask = bool;
+    const WIDTH: usize = 1;
+
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn load(s: &[f64], i: usize) -> Self {
+        s[i]
+    }
+    #[inline(always)]
+    fn lt(self, other: Self) -> bool {
+        self < other
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> bool {
+        self > other
+    }
+    #[inline(always)]
+    fn and(a: bool, b: bool) -> bool {
+        a && b
+    }
+    #[inline(always)]
+    fn or(a: bool, b: bool) -> bool {
+        a || b
+    }
+    #[inline(always)]
+    fn select(mask: bool, if_true: Self, if_false: Self) -> Self {
+        if mask {
+            if_true
+        } else {
+            if_false
+        }
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        f64::max(self, other)
+    }
+    #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        f64::min(self, other)
+    }
+    #[inline(always)]
+    fn sum(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn hmax(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn count(mask: bool) -> usize {
+        usize::from(mask)
+    }
+}
+
+impl Lane for f64x8 {
+    type Mask = f64x8;
+    const WIDTH: usize = 8;
+
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        f64x8::splat(v)
+    }
+    #[inline(always)]
+    fn load(s: &[f64], i: usize) -> Self {
+        let chunk: [f64; 8] = s[i..i + 8].try_into().expect("slice of 8");
+        f64x8::from(chunk)
+    }
+    #[inline(always)]
+    fn lt(self, other: Self) -> f64x8 {
+        self.simd_lt(other)
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> f64x8 {
+        self.simd_gt(other)
+    }
+    #[inline(always)]
+    fn and(a: f64x8, b: f64x8) -> f64x8 {
+        a & b
+    }
+    #[inline(always)]
+    fn or(a: f64x8, b: f64x8) -> f64x8 {
+        a | b
+    }
+    #[inline(always)]
+    fn select(mask: f64x8, if_true: Self, if_false: Self) -> Self {
+        mask.select(if_true, if_false)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64x8::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64x8::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        f64x8::max(self, other)
+    }
+    #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        f64x8::min(self, other)
+    }
+    #[inline(always)]
+    fn sum(self) -> f64 {
+        let a = self.to_array();
+        ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]))
+    }
+    #[inline(always)]
+    fn hmax(self) -> f64 {
+        self.to_array().into_iter().fold(f64::NEG_INFINITY, f64::max)
+    }
+    #[inline(always)]
+    fn count(mask: f64x8) -> usize {
+        mask.to_bitmask().count_ones() as usize
+    }
+}
+
+/// The SIMD batch type used by the production loops.
+pub type Simd = f64x8;

@@ -1,0 +1,10 @@
+//! Pure per-pair maths for Lodestar: the M4 cubic-spline kernel, its gravitational
+//! softening, and the SPH pair terms, each written once over [`Lane`] so the same
+//! formula serves the SIMD batches (`f64x8`) and the scalar reference (`f64`).
+//! No allocation, no threads.
+
+pub mod cubic;
+pub mod hydro;
+pub mod lane;
+
+pub use lane::{Lane, Simd};
