@@ -1,1 +1,28 @@
+//! Lodestar: smoothed particle magnetohydrodynamics of star formation, after Lewis, Bate &
+//! Price (2015, MNRAS 451, 288).
+//!
+//! Data flows one way: particles → tree → density → forces → integrator → output.
+//! Code units: G = 1 and μ0 = 1, with the length and mass units of each run (see
+//! [`units`]); physical units appear only at the edges (setup, headers, pictures).
 
+pub mod analysis;
+pub mod bench;
+pub mod density;
+pub mod diagnostics;
+pub mod eos;
+pub mod error;
+pub mod evlog;
+pub mod force;
+pub mod integrator;
+pub mod morton;
+pub mod neighbours;
+pub mod params;
+pub mod particles;
+pub mod plot;
+pub mod setup;
+pub mod simulation;
+pub mod snapshot;
+pub mod tree;
+pub mod units;
+
+pub use error::{Error, Result};

@@ -1,1 +1,240 @@
-fn main(){}
+//! The `lodestar` command line (interface.md).
+
+use clap::{Parser, Subcommand};
+use lodestar::error::{Error, Result};
+use lodestar::plot::ProfileQuantity;
+use lodestar::{bench, setup, simulation, snapshot};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "lodestar", version, about = "Smoothed particle MHD for star formation")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Write the initial conditions of a problem: DIR/run.toml and DIR/snap_00000.h5
+    Setup {
+        #[command(subcommand)]
+        problem: Problem,
+    },
+    /// Evolve a run; writes snapshots and DIR/evolution.ev
+    Run {
+        /// the run's parameter file, DIR/run.toml
+        params: PathBuf,
+        /// worker threads (default: all cores); results do not depend on it
+        #[arg(long)]
+        threads: Option<usize>,
+        /// continue from the newest complete snapshot in DIR
+        #[arg(long)]
+        resume: bool,
+        /// print nothing while running
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Header, counts, units and conserved totals of a snapshot
+    Info { snapshot: PathBuf },
+    /// Plot a quantity against x for every particle (with the exact solution for sod)
+    Plot {
+        snapshot: PathBuf,
+        #[arg(long, value_enum, default_value = "density")]
+        quantity: ProfileQuantity,
+        /// output PNG
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Throughput of the density and force passes (SIMD and scalar kernels, same run)
+    Bench {
+        #[arg(long, default_value = "lattice")]
+        problem: String,
+        #[arg(long, default_value = "hydro")]
+        physics: String,
+        /// number of particles (rounded to a cube; accepts 1e6)
+        #[arg(long, default_value = "1e6", value_parser = parse_count)]
+        n: usize,
+        #[arg(long)]
+        threads: Option<usize>,
+        /// timed evaluations per kernel path (the median is reported)
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// skip the scalar-kernel comparison
+        #[arg(long)]
+        no_scalar: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum Problem {
+    /// Sod shock tube as a thin periodic 3D slab (tests.md H1)
+    Sod {
+        #[arg(long)]
+        out: PathBuf,
+        /// particles per 0.5 in x in the dense left state
+        #[arg(long, default_value_t = 128)]
+        nx: usize,
+        /// slab thickness in y and z, in left-state particle spacings
+        #[arg(long, default_value_t = 16)]
+        ny: usize,
+        #[arg(long, default_value_t = 5.0 / 3.0)]
+        gamma: f64,
+        #[arg(long, default_value_t = 0.2)]
+        t_end: f64,
+        #[arg(long, default_value_t = 0.05)]
+        dt_out: f64,
+        /// overwrite an existing run in --out
+        #[arg(long)]
+        force: bool,
+    },
+    /// Sedov–Taylor blast wave in a periodic unit box (tests.md H2)
+    Sedov {
+        #[arg(long)]
+        out: PathBuf,
+        /// particles along each axis
+        #[arg(long, default_value_t = 32)]
+        nx: usize,
+        #[arg(long, default_value_t = 5.0 / 3.0)]
+        gamma: f64,
+        #[arg(long, default_value_t = 0.1)]
+        t_end: f64,
+        #[arg(long, default_value_t = 0.02)]
+        dt_out: f64,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Uniform periodic lattice with a smooth velocity field (benchmarks)
+    Lattice {
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 32)]
+        nx: usize,
+        #[arg(long, default_value_t = 0.1)]
+        t_end: f64,
+        #[arg(long, default_value_t = 0.05)]
+        dt_out: f64,
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+fn parse_count(s: &str) -> std::result::Result<usize, String> {
+    let v: f64 = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number"))?;
+    if !(v >= 1.0 && v <= 1e10 && v.fract() == 0.0) {
+        return Err(format!("`{s}` is not a whole number in [1, 1e10]"));
+    }
+    Ok(v as usize)
+}
+
+fn threads(n: Option<usize>) -> Result<()> {
+    if let Some(n) = n {
+        if n == 0 {
+            return Err(Error::param("--threads", "must be at least 1"));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| Error::Usage(format!("cannot start {n} threads: {e}")))?;
+    }
+    Ok(())
+}
+
+fn execute(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Setup { problem } => {
+            let (out, force, made) = match problem {
+                Problem::Sod { out, nx, ny, gamma, t_end, dt_out, force } => {
+                    (out, force, setup::sod(nx, ny, gamma, t_end, dt_out)?)
+                }
+                Problem::Sedov { out, nx, gamma, t_end, dt_out, force } => {
+                    (out, force, setup::sedov(nx, gamma, t_end, dt_out)?)
+                }
+                Problem::Lattice { out, nx, t_end, dt_out, force } => {
+                    (out, force, setup::lattice(nx, t_end, dt_out)?)
+                }
+            };
+            let (parts, params) = made;
+            let n = parts.len();
+            let problem = params.run.problem.clone();
+            setup::write_setup(&out, parts, params, force)?;
+            println!(
+                "{problem}: {n} particles -> {}/run.toml, {}",
+                out.display(),
+                snapshot::snapshot_path(&out, 0).display()
+            );
+        }
+        Command::Run { params, threads: t, resume, quiet } => {
+            threads(t)?;
+            let s = simulation::run(&params, resume, !quiet)?;
+            if !quiet {
+                let c = s.counters;
+                println!(
+                    "done: t = {:.6e} after {} steps, {} snapshots, {:.1} s wall; {:.3e} particle-updates/s (density {:.1} s, force {:.1} s, tree {:.1} s)",
+                    s.time,
+                    s.steps,
+                    s.snapshots.len(),
+                    s.wall_seconds,
+                    c.particle_updates as f64 / s.wall_seconds,
+                    c.density_seconds,
+                    c.force_seconds,
+                    c.tree_seconds
+                );
+            }
+        }
+        Command::Info { snapshot: path } => {
+            let snap = snapshot::read(&path)?;
+            let t = lodestar::diagnostics::totals(&snap.parts);
+            println!("snapshot   {}", path.display());
+            println!("problem    {}", snap.problem);
+            println!("time       {:.9e}", snap.state.time);
+            println!("step       {}", snap.state.step);
+            println!("particles  {}", snap.parts.len());
+            println!("energies   ekin {:.9e}  etherm {:.9e}  etot {:.9e}", t.ekin, t.etherm, t.etot);
+            println!(
+                "momentum   ({:.6e}, {:.6e}, {:.6e})",
+                t.momentum[0], t.momentum[1], t.momentum[2]
+            );
+            println!("rho_max    {:.6e}   v_max {:.6e}", t.rho_max, t.v_max);
+        }
+        Command::Plot { snapshot: path, quantity, output } => {
+            let snap = snapshot::read(&path)?;
+            let gamma = read_gamma(&path)?;
+            lodestar::plot::profile(&snap, gamma, quantity, &output)?;
+            println!("{}", output.display());
+        }
+        Command::Bench { problem, physics, n, threads: t, repeats, no_scalar } => {
+            if problem != "lattice" {
+                return Err(Error::param("--problem", format!("unknown benchmark problem `{problem}` (available: lattice)")));
+            }
+            if physics != "hydro" {
+                return Err(Error::param("--physics", format!("`{physics}` is not built yet (available: hydro)")));
+            }
+            threads(t)?;
+            let report = bench::run(n, repeats, !no_scalar)?;
+            print!("{}", report.render());
+        }
+    }
+    Ok(())
+}
+
+/// γ from a snapshot's header.
+fn read_gamma(path: &std::path::Path) -> Result<f64> {
+    let file = hdf5::File::open(path).map_err(|e| Error::snapshot(path, e))?;
+    file.dataset("header/gamma")
+        .and_then(|d| d.read_scalar::<f64>())
+        .map_err(|_| Error::snapshot(path, "missing dataset /header/gamma"))
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match execute(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("lodestar: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,3 @@
+//! Reference solutions and measurements used by the tests, `lodestar plot` and validation.
+
+pub mod riemann;

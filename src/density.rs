@@ -1,0 +1,234 @@
+//! Variable smoothing length: h and ρ solved together by Newton–Raphson with the Ω
+//! (grad-h) term, bisection as the fallback (spec equations.md §2, paper eqs 10 and 16).
+//! The same pass returns ∇·v and ∇×v with the converged h. Gather form: each particle
+//! sums over b with r_ab < 2h_a and writes only its own slots.
+
+use crate::error::{Error, Result};
+use crate::neighbours::{gather, Search};
+use crate::params::{DensityParams, Domain};
+use crate::particles::Particles;
+use crate::tree::Tree;
+use bumpalo::Bump;
+use lodestar_kernels::hydro::{DensityResult, DensitySums};
+use lodestar_kernels::Lane;
+use rayon::prelude::*;
+
+/// Newton steps before the iteration falls back to bisection.
+const NEWTON_MAX: usize = 30;
+/// Total evaluations before the iteration is declared failed.
+const ITER_MAX: usize = 200;
+/// Candidate lists cover this factor beyond the current 2h (one Newton step may grow h by 1.2).
+const REACH_MARGIN: f64 = 1.2;
+
+#[derive(Clone, Copy, Debug, Default)]
+struct Converged {
+    h: f64,
+    rho: f64,
+    omega: f64,
+    divv: f64,
+    curlv: [f64; 3],
+    neighbours: usize,
+    iterations: usize,
+    bisected: bool,
+}
+
+/// What the density pass did, for tests and logs.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DensityStats {
+    pub neighbours_min: usize,
+    pub neighbours_max: usize,
+    pub neighbours_mean: f64,
+    /// most evaluations any particle needed
+    pub iterations_max: usize,
+    /// particles that needed the bisection fallback
+    pub bisected: usize,
+}
+
+/// Iteration state of one particle.
+#[derive(Clone, Copy)]
+struct Solve {
+    h: f64,
+    /// bracket: g(lo) < 0 < g(hi), where g = ρ_sum − ρ_h
+    lo: f64,
+    hi: f64,
+    iterations: usize,
+    bisecting: bool,
+    done: Option<Converged>,
+}
+
+/// Solves h–ρ for every particle (starting from the current h) and stores h, ρ, Ω, ∇·v, ∇×v.
+pub fn compute_density<L: Lane>(
+    parts: &mut Particles,
+    tree: &Tree,
+    domain: &Domain,
+    prm: &DensityParams,
+) -> Result<DensityStats> {
+    let groups: Vec<Vec<Converged>> = {
+        let parts = &*parts;
+        tree.leaves
+            .par_iter()
+            .map_init(Bump::new, |bump, &g| {
+                bump.reset();
+                solve_group::<L>(bump, parts, tree, domain, prm, g)
+            })
+            .collect::<Result<_>>()?
+    };
+    let mut stats = DensityStats {
+        neighbours_min: usize::MAX,
+        ..Default::default()
+    };
+    let mut neighbour_sum = 0usize;
+    for (&g, out) in tree.leaves.iter().zip(&groups) {
+        let node = &tree.nodes[g];
+        for (i, c) in (node.start..node.end).zip(out) {
+            parts.h[i] = c.h;
+            parts.rho[i] = c.rho;
+            parts.omega[i] = c.omega;
+            parts.divv[i] = c.divv;
+            for d in 0..3 {
+                parts.curlv[d][i] = c.curlv[d];
+            }
+            stats.neighbours_min = stats.neighbours_min.min(c.neighbours);
+            stats.neighbours_max = stats.neighbours_max.max(c.neighbours);
+            stats.iterations_max = stats.iterations_max.max(c.iterations);
+            stats.bisected += usize::from(c.bisected);
+            neighbour_sum += c.neighbours;
+        }
+    }
+    stats.neighbours_mean = neighbour_sum as f64 / parts.len().max(1) as f64;
+    Ok(stats)
+}
+
+fn solve_group<L: Lane>(
+    bump: &Bump,
+    parts: &Particles,
+    tree: &Tree,
+    domain: &Domain,
+    prm: &DensityParams,
+    group: usize,
+) -> Result<Vec<Converged>> {
+    let node = &tree.nodes[group];
+    let members = node.start..node.end;
+    let mut state: Vec<Solve> = members
+        .clone()
+        .map(|i| Solve {
+            h: parts.h[i],
+            lo: 0.0,
+            hi: f64::INFINITY,
+            iterations: 0,
+            bisecting: false,
+            done: None,
+        })
+        .collect();
+    let half_box = domain.size().map(|s| 0.5 * s);
+    loop {
+        let h_need = state
+            .iter()
+            .filter(|s| s.done.is_none())
+            .map(|s| s.h)
+            .fold(0.0f64, f64::max);
+        let radius = 2.0 * h_need * REACH_MARGIN;
+        if domain.periodic {
+            // nearest images are taken about the group centre: exact while a group's
+            // half-width plus the kernel support stays inside half the box
+            let half = node.half();
+            if (0..3).any(|d| 2.0 * h_need + half[d] >= half_box[d]) {
+                return Err(Error::Physics(format!(
+                    "smoothing length {h_need:.4e} too large for the periodic box {:?}: add particles or enlarge the box",
+                    domain.size()
+                )));
+            }
+        }
+        let cands = gather(bump, tree, parts, domain, group, Search::Radius(radius));
+        let mass = cands.field(bump, &parts.mass, 0.0);
+        let vel: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.vel[d], 0.0));
+        let mut all_done = true;
+        for (s, i) in state.iter_mut().zip(members.clone()) {
+            if s.done.is_some() {
+                continue;
+            }
+            let xa = cands.relative(parts, domain, i);
+            let va = [parts.vel[0][i], parts.vel[1][i], parts.vel[2][i]];
+            let sums_at = |h: f64| {
+                let h_inv = L::splat(1.0 / h);
+                let xa = xa.map(L::splat);
+                let va = va.map(L::splat);
+                let mut acc = DensitySums::<L>::default();
+                for c in (0..cands.padded_len()).step_by(L::WIDTH) {
+                    let d = std::array::from_fn(|k| xa[k] - L::load(&cands.pos[k], c));
+                    let dv = std::array::from_fn(|k| va[k] - L::load(&vel[k], c));
+                    acc.add(d, dv, L::load(&mass, c), h_inv);
+                }
+                acc.finish(h)
+            };
+            while 2.0 * s.h <= radius {
+                let res = sums_at(s.h);
+                if let Some(c) = iterate(s, &res, parts.mass[i], prm)? {
+                    s.done = Some(c);
+                    break;
+                }
+                if s.iterations >= ITER_MAX {
+                    return Err(Error::Physics(format!(
+                        "h–ρ iteration failed to converge for particle id {} at ({:.4e}, {:.4e}, {:.4e}) after {ITER_MAX} evaluations (h = {:.4e}, bracket [{:.4e}, {:.4e}])",
+                        parts.id[i], parts.pos[0][i], parts.pos[1][i], parts.pos[2][i], s.h, s.lo, s.hi
+                    )));
+                }
+            }
+            all_done &= s.done.is_some();
+        }
+        if all_done {
+            return Ok(state.into_iter().map(|s| s.done.expect("done")).collect());
+        }
+    }
+}
+
+/// One Newton–Raphson (or bisection) update; returns the solution once converged.
+fn iterate(
+    s: &mut Solve,
+    res: &DensityResult,
+    mass: f64,
+    prm: &DensityParams,
+) -> Result<Option<Converged>> {
+    s.iterations += 1;
+    let h = s.h;
+    let rho_h = mass * (prm.hfact / h).powi(3);
+    let omega = 1.0 + h / (3.0 * rho_h) * res.drho_dh;
+    let g = res.rho_sum - rho_h;
+    if g < 0.0 {
+        s.lo = s.lo.max(h);
+    } else {
+        s.hi = s.hi.min(h);
+    }
+    let newton_ok = !s.bisecting && omega > 0.0 && s.iterations <= NEWTON_MAX;
+    let converged = if newton_ok {
+        // spec §2: h_new = h + (ρ_h − ρ_sum) h / (3 ρ_h Ω), limited to [0.8h, 1.2h]
+        let h_new = (h + (rho_h - res.rho_sum) * h / (3.0 * rho_h * omega)).clamp(0.8 * h, 1.2 * h);
+        let done = ((h_new - h) / h).abs() < prm.tol;
+        s.h = h_new;
+        done
+    } else {
+        s.bisecting = true;
+        s.h = if s.hi.is_finite() && s.lo > 0.0 {
+            0.5 * (s.lo + s.hi)
+        } else if g < 0.0 {
+            1.25 * h
+        } else {
+            0.8 * h
+        };
+        (s.hi - s.lo) / h < prm.tol && omega > 0.0
+    };
+    if !converged {
+        return Ok(None);
+    }
+    let scale = -1.0 / (omega * rho_h);
+    Ok(Some(Converged {
+        h,
+        rho: rho_h,
+        omega,
+        divv: scale * res.divv_sum,
+        curlv: res.curlv_sum.map(|c| scale * c),
+        neighbours: res.count,
+        iterations: s.iterations,
+        bisected: s.bisecting,
+    }))
+}

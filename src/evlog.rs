@@ -1,0 +1,151 @@
+//! `DIR/evolution.ev` in Phantom's `.ev` layout (interface.md): `#` header lines, the last
+//! naming the columns as `[NN name]`, then one row of values in scientific notation per
+//! log interval. Readable by `sarracen.read_phantom_ev`.
+
+use crate::diagnostics::Totals;
+use crate::error::{Error, Result};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub const COLUMNS: [&str; 22] = [
+    "time",
+    "ekin",
+    "etherm",
+    "emag",
+    "epot",
+    "epsi",
+    "etot",
+    "px",
+    "py",
+    "pz",
+    "lx",
+    "ly",
+    "lz",
+    "rhomax",
+    "divB_mean",
+    "divB_max",
+    "vmax",
+    "nsink",
+    "msink_total",
+    "maccreted_total",
+    "dt_min",
+    "n_active",
+];
+
+pub struct EvLog {
+    path: PathBuf,
+}
+
+fn header() -> String {
+    let cols: Vec<String> = COLUMNS
+        .iter()
+        .enumerate()
+        .map(|(i, c)| format!("[{:02} {c}]", i + 1))
+        .collect();
+    format!(
+        "# lodestar {} evolution log\n# {}\n",
+        env!("CARGO_PKG_VERSION"),
+        cols.join("   ")
+    )
+}
+
+fn row(time: f64, t: &Totals) -> String {
+    let vals = [
+        time,
+        t.ekin,
+        t.etherm,
+        t.emag,
+        t.epot,
+        t.epsi,
+        t.etot,
+        t.momentum[0],
+        t.momentum[1],
+        t.momentum[2],
+        t.angular_momentum[0],
+        t.angular_momentum[1],
+        t.angular_momentum[2],
+        t.rho_max,
+        t.divb_mean,
+        t.divb_max,
+        t.v_max,
+        t.nsink as f64,
+        t.msink_total,
+        t.maccreted_total,
+        t.dt_min,
+        t.n_active as f64,
+    ];
+    let cells: Vec<String> = vals.iter().map(|v| format!("{v:18.10e}")).collect();
+    format!("{}\n", cells.join(" "))
+}
+
+impl EvLog {
+    /// Starts a new log (a fresh run).
+    pub fn create(path: &Path) -> Result<Self> {
+        std::fs::write(path, header()).map_err(|e| Error::io(path, e))?;
+        Ok(EvLog {
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Continues an existing log from `time`: rows after it (from the interrupted run's
+    /// progress past its last snapshot) are dropped, written atomically.
+    pub fn resume(path: &Path, time: f64) -> Result<Self> {
+        let text = match std::fs::read_to_string(path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Self::create(path),
+            Err(e) => return Err(Error::io(path, e)),
+        };
+        let mut kept = header();
+        for line in text.lines().filter(|l| !l.starts_with('#')) {
+            let t: f64 = line
+                .split_whitespace()
+                .next()
+                .and_then(|s| s.parse().ok())
+                .ok_or_else(|| Error::Usage(format!("{}: malformed row {line:?}", path.display())))?;
+            if t <= time * (1.0 + 1e-12) {
+                kept.push_str(line);
+                kept.push('\n');
+            }
+        }
+        let tmp = path.with_extension("ev.tmp");
+        std::fs::write(&tmp, kept).map_err(|e| Error::io(&tmp, e))?;
+        std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
+        Ok(EvLog {
+            path: path.to_path_buf(),
+        })
+    }
+
+    pub fn append(&mut self, time: f64, totals: &Totals) -> Result<()> {
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&self.path)
+            .map_err(|e| Error::io(&self.path, e))?;
+        f.write_all(row(time, totals).as_bytes())
+            .map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+/// Reads an .ev file back: column names and rows.
+pub fn read(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut names = Vec::new();
+    let mut rows = Vec::new();
+    for line in text.lines() {
+        if let Some(h) = line.strip_prefix('#') {
+            if h.contains('[') {
+                names = h
+                    .split('[')
+                    .filter_map(|c| c.split(']').next())
+                    .filter_map(|c| c.split_whitespace().nth(1).map(str::to_string))
+                    .collect();
+            }
+        } else {
+            let vals: std::result::Result<Vec<f64>, _> =
+                line.split_whitespace().map(str::parse).collect();
+            rows.push(vals.map_err(|_| {
+                Error::Usage(format!("{}: malformed row {line:?}", path.display()))
+            })?);
+        }
+    }
+    Ok((names, rows))
+}

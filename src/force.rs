@@ -1,0 +1,176 @@
+//! The force pass: grad-h pressure force and pdV work, artificial viscosity and
+//! conductivity (spec equations.md §3, §6.1, §6.3), and the Morris & Monaghan (1997)
+//! switch. Gather form over r_ab < 2 max(h_a, h_b): each particle sums every pair itself,
+//! so the pairwise terms are antisymmetric to round-off and no thread writes another's slot.
+
+use crate::eos::{evolves_u, pressure_sound_speed};
+use crate::neighbours::{gather, Search};
+use crate::params::{Domain, RunParams};
+use crate::particles::Particles;
+use crate::tree::Tree;
+use bumpalo::Bump;
+use lodestar_kernels::hydro::{hydro_pair, Dissipation, HydroAcc, HydroSide, PairKernel};
+use lodestar_kernels::Lane;
+use rayon::prelude::*;
+
+/// Per-particle equation-of-state values every pair needs, computed once per evaluation.
+struct Thermo {
+    pressure: Vec<f64>,
+    c_sound: Vec<f64>,
+    p_term: Vec<f64>,
+    omega_inv: Vec<f64>,
+    h_inv: Vec<f64>,
+}
+
+fn thermo(parts: &Particles, prm: &RunParams) -> Thermo {
+    let (pc, rest): (Vec<(f64, f64)>, Vec<(f64, f64, f64)>) = (0..parts.len())
+        .into_par_iter()
+        .map(|i| {
+            let (p, c) = pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i]);
+            let omega_inv = 1.0 / parts.omega[i];
+            (
+                (p, c),
+                (
+                    p * omega_inv / (parts.rho[i] * parts.rho[i]),
+                    omega_inv,
+                    1.0 / parts.h[i],
+                ),
+            )
+        })
+        .unzip();
+    let (pressure, c_sound) = pc.into_iter().unzip();
+    let mut p_term = Vec::with_capacity(rest.len());
+    let mut omega_inv = Vec::with_capacity(rest.len());
+    let mut h_inv = Vec::with_capacity(rest.len());
+    for (a, b, c) in rest {
+        p_term.push(a);
+        omega_inv.push(b);
+        h_inv.push(c);
+    }
+    Thermo {
+        pressure,
+        c_sound,
+        p_term,
+        omega_inv,
+        h_inv,
+    }
+}
+
+/// Counts of one force pass.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ForceStats {
+    /// candidate pairs evaluated (the work of the pass)
+    pub pairs: u64,
+}
+
+/// Computes dv/dt, du/dt and dα/dt of every particle, given the density pass.
+pub fn compute_forces<L: Lane>(
+    parts: &mut Particles,
+    tree: &Tree,
+    domain: &Domain,
+    prm: &RunParams,
+) -> ForceStats {
+    let th = thermo(parts, prm);
+    let diss = Dissipation {
+        alpha_u: if evolves_u(&prm.eos) {
+            prm.conductivity.alpha_u
+        } else {
+            0.0
+        },
+        conductivity_vsig_w: false,
+    };
+    let groups: Vec<(Vec<([f64; 3], f64)>, u64)> = {
+        let parts = &*parts;
+        tree.leaves
+            .par_iter()
+            .map_init(Bump::new, |bump, &g| {
+                bump.reset();
+                force_group::<L>(bump, parts, &th, tree, domain, &diss, g)
+            })
+            .collect()
+    };
+    let mut stats = ForceStats::default();
+    let evolve_u = evolves_u(&prm.eos);
+    for (&g, (out, pairs)) in tree.leaves.iter().zip(&groups) {
+        stats.pairs += pairs;
+        let node = &tree.nodes[g];
+        for (i, (a, du)) in (node.start..node.end).zip(out) {
+            for d in 0..3 {
+                parts.acc[d][i] = a[d];
+            }
+            parts.du[i] = if evolve_u { *du } else { 0.0 };
+        }
+    }
+    let v = prm.viscosity;
+    parts.dalpha = (0..parts.len())
+        .into_par_iter()
+        .map(|i| {
+            if v.switch {
+                // Morris & Monaghan (1997), sphNG form (spec §6.1): τ = h / (0.2 v_s)
+                let tau = parts.h[i] / (0.2 * th.c_sound[i]).max(1e-300);
+                -(parts.alpha[i] - v.alpha_min) / tau + (-parts.divv[i]).max(0.0)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    stats
+}
+
+fn force_group<L: Lane>(
+    bump: &Bump,
+    parts: &Particles,
+    th: &Thermo,
+    tree: &Tree,
+    domain: &Domain,
+    diss: &Dissipation,
+    group: usize,
+) -> (Vec<([f64; 3], f64)>, u64) {
+    let node = &tree.nodes[group];
+    let cands = gather(bump, tree, parts, domain, group, Search::Mutual);
+    let mass = cands.field(bump, &parts.mass, 0.0);
+    let vel: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.vel[d], 0.0));
+    let h_inv = cands.field(bump, &th.h_inv, 1.0);
+    let p_term = cands.field(bump, &th.p_term, 0.0);
+    let omega_inv = cands.field(bump, &th.omega_inv, 1.0);
+    let rho = cands.field(bump, &parts.rho, 1.0);
+    let pressure = cands.field(bump, &th.pressure, 0.0);
+    let c_sig = cands.field(bump, &th.c_sound, 0.0);
+    let alpha = cands.field(bump, &parts.alpha, 0.0);
+    let u = cands.field(bump, &parts.u, 0.0);
+    let out = (node.start..node.end)
+        .map(|i| {
+            let xa = cands.relative(parts, domain, i).map(L::splat);
+            let a_side = HydroSide {
+                v: std::array::from_fn(|d| L::splat(parts.vel[d][i])),
+                h_inv: L::splat(th.h_inv[i]),
+                p_term: L::splat(th.p_term[i]),
+                omega_inv: L::splat(th.omega_inv[i]),
+                rho: L::splat(parts.rho[i]),
+                pressure: L::splat(th.pressure[i]),
+                c_sig: L::splat(th.c_sound[i]),
+                alpha: L::splat(parts.alpha[i]),
+                u: L::splat(parts.u[i]),
+            };
+            let mut acc = HydroAcc::<L>::default();
+            for c in (0..cands.padded_len()).step_by(L::WIDTH) {
+                let d = std::array::from_fn(|k| xa[k] - L::load(&cands.pos[k], c));
+                let b_side = HydroSide {
+                    v: std::array::from_fn(|k| L::load(&vel[k], c)),
+                    h_inv: L::load(&h_inv, c),
+                    p_term: L::load(&p_term, c),
+                    omega_inv: L::load(&omega_inv, c),
+                    rho: L::load(&rho, c),
+                    pressure: L::load(&pressure, c),
+                    c_sig: L::load(&c_sig, c),
+                    alpha: L::load(&alpha, c),
+                    u: L::load(&u, c),
+                };
+                let k = PairKernel::new(d, a_side.h_inv, b_side.h_inv);
+                hydro_pair(&k, L::load(&mass, c), &a_side, &b_side, diss, &mut acc);
+            }
+            (acc.a.map(|x| x.sum()), acc.du.sum())
+        })
+        .collect();
+    (out, (cands.len() * (node.end - node.start)) as u64)
+}

@@ -1,0 +1,213 @@
+//! `run.toml`: every physical and numerical parameter of a run (interface.md). Unknown
+//! keys and wrong types are rejected by serde; ranges are checked in [`RunParams::validate`],
+//! with messages naming the key.
+
+use crate::error::{Error, Result};
+use crate::units::Units;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunParams {
+    pub run: RunSection,
+    pub units: Units,
+    pub domain: Domain,
+    pub eos: EosParams,
+    pub viscosity: Viscosity,
+    pub conductivity: Conductivity,
+    pub density: DensityParams,
+    pub integrator: IntegratorParams,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSection {
+    /// the setup that made this run (sod, sedov, lattice, ...)
+    pub problem: String,
+    /// end time [code units]
+    pub t_end: f64,
+    /// interval between snapshots [code units]
+    pub dt_out: f64,
+    /// interval between rows of evolution.ev [code units]; 0 logs every step
+    pub dt_log: f64,
+}
+
+/// The computational box. With `periodic = true` every axis wraps (minimum image).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Domain {
+    pub periodic: bool,
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+impl Domain {
+    pub fn size(&self) -> [f64; 3] {
+        [
+            self.max[0] - self.min[0],
+            self.max[1] - self.min[1],
+            self.max[2] - self.min[2],
+        ]
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EosKind {
+    /// P = (2/3) u ρ with u fixed per particle (sphNG's isothermal convention)
+    Isothermal,
+    /// P = (γ − 1) ρ u, u evolved
+    Adiabatic,
+    /// paper eq. (26), the isothermal constant per particle: c_s0² = (2/3) u
+    Barotropic,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EosParams {
+    pub kind: EosKind,
+    /// adiabatic index (adiabatic runs)
+    pub gamma: f64,
+    /// first barotropic break density [code units] (paper eq. 26: 1e-14 g/cm³)
+    pub rho_c1: f64,
+    /// second barotropic break density [code units] (1e-10 g/cm³)
+    pub rho_c2: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Viscosity {
+    /// Morris & Monaghan (1997) switch; when false α stays at `alpha`
+    pub switch: bool,
+    /// initial (or constant) α
+    pub alpha: f64,
+    pub alpha_min: f64,
+    pub alpha_max: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Conductivity {
+    /// artificial thermal conductivity α_u (adiabatic runs; 0 = off)
+    pub alpha_u: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DensityParams {
+    /// h = hfact (m/ρ)^(1/3)
+    pub hfact: f64,
+    /// relative tolerance of the h–ρ Newton–Raphson iteration
+    pub tol: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegratorParams {
+    /// absolute RKF1(2) error tolerance (sphNG: 1e-5 for gas)
+    pub tol: f64,
+    /// Courant coefficient (sphNG: 0.3)
+    pub c_courant: f64,
+    /// force-criterion coefficient (sphNG: 0.3)
+    pub c_force: f64,
+    /// largest step [code units]
+    pub dt_max: f64,
+    /// first step [code units]; 0 lets the Courant and force criteria choose it
+    pub dt_initial: f64,
+}
+
+impl RunParams {
+    /// Reads and validates a run.toml; every failure is one line naming the file and key.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(&text).map_err(|e| match e {
+            Error::ParamFile { msg, .. } => Error::ParamFile {
+                path: path.to_path_buf(),
+                msg,
+            },
+            other => other,
+        })
+    }
+
+    pub fn parse(text: &str) -> Result<Self> {
+        let params: RunParams = toml::from_str(text).map_err(|e| Error::ParamFile {
+            path: "run.toml".into(),
+            msg: one_line(&e, text),
+        })?;
+        params.validate()?;
+        Ok(params)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("RunParams serialises")
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        positive("run.t_end", self.run.t_end, true)?;
+        positive("run.dt_out", self.run.dt_out, false)?;
+        positive("run.dt_log", self.run.dt_log, true)?;
+        positive("units.udist", self.units.udist, false)?;
+        positive("units.umass", self.units.umass, false)?;
+        for k in 0..3 {
+            if !(self.domain.min[k].is_finite()
+                && self.domain.max[k].is_finite()
+                && self.domain.max[k] > self.domain.min[k])
+            {
+                return Err(Error::param(
+                    "domain",
+                    format!("axis {k}: need finite min < max"),
+                ));
+            }
+        }
+        if self.eos.kind == EosKind::Adiabatic && !(self.eos.gamma > 1.0 && self.eos.gamma < 10.0)
+        {
+            return Err(Error::param("eos.gamma", "must lie in (1, 10)"));
+        }
+        if self.eos.kind == EosKind::Barotropic {
+            positive("eos.rho_c1", self.eos.rho_c1, false)?;
+            if !(self.eos.rho_c2 > self.eos.rho_c1) {
+                return Err(Error::param("eos.rho_c2", "must exceed eos.rho_c1"));
+            }
+        }
+        let v = &self.viscosity;
+        range("viscosity.alpha_min", v.alpha_min, 0.0, 10.0)?;
+        range("viscosity.alpha_max", v.alpha_max, v.alpha_min, 10.0)?;
+        range("viscosity.alpha", v.alpha, 0.0, 10.0)?;
+        range("conductivity.alpha_u", self.conductivity.alpha_u, 0.0, 10.0)?;
+        range("density.hfact", self.density.hfact, 0.8, 3.0)?;
+        range("density.tol", self.density.tol, 1e-14, 0.1)?;
+        range("integrator.tol", self.integrator.tol, 1e-16, 1.0)?;
+        range("integrator.c_courant", self.integrator.c_courant, 1e-6, 1.0)?;
+        range("integrator.c_force", self.integrator.c_force, 1e-6, 1.0)?;
+        positive("integrator.dt_max", self.integrator.dt_max, false)?;
+        positive("integrator.dt_initial", self.integrator.dt_initial, true)?;
+        Ok(())
+    }
+}
+
+fn one_line(e: &toml::de::Error, text: &str) -> String {
+    let msg = e.message().trim().replace('\n', " ");
+    match e.span() {
+        Some(span) => {
+            let line = 1 + text[..span.start.min(text.len())].matches('\n').count();
+            format!("line {line}: {msg}")
+        }
+        None => msg,
+    }
+}
+
+fn positive(key: &str, v: f64, zero_ok: bool) -> Result<()> {
+    if !v.is_finite() || v < 0.0 || (!zero_ok && v == 0.0) {
+        let what = if zero_ok { "≥ 0" } else { "> 0" };
+        return Err(Error::param(key, format!("must be finite and {what}, got {v}")));
+    }
+    Ok(())
+}
+
+fn range(key: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+    if !(v.is_finite() && v >= lo && v <= hi) {
+        return Err(Error::param(key, format!("must lie in [{lo}, {hi}], got {v}")));
+    }
+    Ok(())
+}

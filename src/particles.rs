@@ -1,0 +1,124 @@
+//! The particle store: structure of arrays, one contiguous `Vec` per component, with
+//! stable ids. Every per-particle array is listed once, in [`Particles::arrays_mut`], so
+//! reordering (Morton sort) and I/O cannot miss one.
+
+/// Gas particle type (Phantom's igas = 1).
+pub const TYPE_GAS: i8 = 1;
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Particles {
+    /// stable particle id (`iorig`)
+    pub id: Vec<u64>,
+    /// particle type (1 = gas)
+    pub itype: Vec<i8>,
+    pub mass: Vec<f64>,
+    pub pos: [Vec<f64>; 3],
+    pub vel: [Vec<f64>; 3],
+    /// specific internal energy; for isothermal and barotropic runs it fixes c_s² = (2/3) u
+    pub u: Vec<f64>,
+    /// viscosity parameter α (Morris & Monaghan switch)
+    pub alpha: Vec<f64>,
+    /// smoothing length
+    pub h: Vec<f64>,
+    // --- from the density pass ---
+    pub rho: Vec<f64>,
+    /// grad-h term Ω (paper eq. 16)
+    pub omega: Vec<f64>,
+    pub divv: Vec<f64>,
+    pub curlv: [Vec<f64>; 3],
+    // --- derivatives: the latest evaluation (FSAL k1 of the next step) ---
+    pub acc: [Vec<f64>; 3],
+    pub du: Vec<f64>,
+    pub dalpha: Vec<f64>,
+    /// the particle's current timestep
+    pub dt: Vec<f64>,
+}
+
+impl Particles {
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+
+    /// Empty store with room for `n` particles.
+    pub fn with_capacity(n: usize) -> Self {
+        let mut p = Particles::default();
+        p.id.reserve(n);
+        p.itype.reserve(n);
+        for a in p.arrays_mut() {
+            a.reserve(n);
+        }
+        p
+    }
+
+    /// Appends a gas particle at rest-frame state; derived fields start at zero.
+    pub fn push(&mut self, id: u64, mass: f64, pos: [f64; 3], vel: [f64; 3], u: f64, h: f64) {
+        self.id.push(id);
+        self.itype.push(TYPE_GAS);
+        for a in self.arrays_mut() {
+            a.push(0.0);
+        }
+        let i = self.len() - 1;
+        self.mass[i] = mass;
+        self.u[i] = u;
+        self.h[i] = h;
+        self.omega[i] = 1.0;
+        for k in 0..3 {
+            self.pos[k][i] = pos[k];
+            self.vel[k][i] = vel[k];
+        }
+    }
+
+    /// Every f64 per-particle array, each exactly once.
+    pub fn arrays_mut(&mut self) -> Vec<&mut Vec<f64>> {
+        let [px, py, pz] = &mut self.pos;
+        let [vx, vy, vz] = &mut self.vel;
+        let [cx, cy, cz] = &mut self.curlv;
+        let [ax, ay, az] = &mut self.acc;
+        vec![
+            &mut self.mass,
+            px,
+            py,
+            pz,
+            vx,
+            vy,
+            vz,
+            &mut self.u,
+            &mut self.alpha,
+            &mut self.h,
+            &mut self.rho,
+            &mut self.omega,
+            &mut self.divv,
+            cx,
+            cy,
+            cz,
+            ax,
+            ay,
+            az,
+            &mut self.du,
+            &mut self.dalpha,
+            &mut self.dt,
+        ]
+    }
+
+    /// Reorders every array so that new index i holds old index `order[i]`.
+    pub fn permute(&mut self, order: &[usize]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            let permuted: Vec<T> = order.iter().map(|&i| v[i]).collect();
+            *v = permuted;
+        }
+        apply(&mut self.id, order);
+        apply(&mut self.itype, order);
+        for a in self.arrays_mut() {
+            apply(a, order);
+        }
+    }
+
+    /// Bytes of particle state per particle.
+    pub fn bytes_per_particle(&mut self) -> usize {
+        8 + 1 + 8 * self.arrays_mut().len()
+    }
+}

@@ -1,0 +1,195 @@
+//! Initial conditions: `sod`, `sedov` and `lattice` (tests.md H1, H2; the benchmark box).
+//! A setup writes DIR/run.toml with every parameter of the run and DIR/snap_00000.h5 with
+//! converged smoothing lengths and densities.
+
+use crate::error::{Error, Result};
+use crate::params::{
+    Conductivity, DensityParams, Domain, EosKind, EosParams, IntegratorParams, RunParams,
+    RunSection, Viscosity,
+};
+use crate::particles::Particles;
+use crate::simulation::Simulation;
+use crate::snapshot::{self, snapshot_path, IntegratorState};
+use crate::units::Units;
+use lodestar_kernels::cubic;
+use std::path::Path;
+
+pub const HFACT: f64 = 1.2;
+
+/// Parameters shared by the dimensionless adiabatic verification problems.
+fn adiabatic_params(problem: &str, gamma: f64, domain: Domain, t_end: f64, dt_out: f64) -> RunParams {
+    RunParams {
+        run: RunSection {
+            problem: problem.to_string(),
+            t_end,
+            dt_out,
+            dt_log: 0.0,
+        },
+        units: Units::DIMENSIONLESS,
+        domain,
+        eos: EosParams {
+            kind: EosKind::Adiabatic,
+            gamma,
+            rho_c1: 0.0,
+            rho_c2: 0.0,
+        },
+        // tests.md H1: α = 1 (β = 2α), α_u = 1, no switch, for the reference solutions
+        viscosity: Viscosity {
+            switch: false,
+            alpha: 1.0,
+            alpha_min: 0.1,
+            alpha_max: 1.0,
+        },
+        conductivity: Conductivity { alpha_u: 1.0 },
+        density: DensityParams {
+            hfact: HFACT,
+            tol: 1e-4,
+        },
+        integrator: IntegratorParams {
+            tol: 1e-5,
+            c_courant: 0.3,
+            c_force: 0.3,
+            dt_max: t_end.min(dt_out),
+            dt_initial: 0.0,
+        },
+    }
+}
+
+/// Appends a cubic lattice of spacing `dx` filling [lo, hi) (cell-centred), mass `m` each.
+fn cubic_lattice(
+    p: &mut Particles,
+    lo: [f64; 3],
+    hi: [f64; 3],
+    dx: f64,
+    m: f64,
+    state: impl Fn([f64; 3]) -> ([f64; 3], f64),
+) {
+    let n: [usize; 3] = std::array::from_fn(|d| ((hi[d] - lo[d]) / dx).round() as usize);
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                let x = [
+                    lo[0] + (i as f64 + 0.5) * dx,
+                    lo[1] + (j as f64 + 0.5) * dx,
+                    lo[2] + (k as f64 + 0.5) * dx,
+                ];
+                let (v, u) = state(x);
+                let id = p.len() as u64;
+                p.push(id, m, x, v, u, HFACT * dx);
+            }
+        }
+    }
+}
+
+/// Sod shock tube (tests.md H1) as a thin periodic slab. Left state (ρ, P) = (1, 1) for
+/// −1 ≤ x < 0 and right (0.125, 0.1) for 0 ≤ x < 1 with equal masses (the right lattice
+/// is twice as coarse). The box is periodic, so a mirrored Riemann problem sits at x = ±1;
+/// its waves stay outside |x| < 0.6 until t = 0.2. `nx` counts particles per 0.5 in x on
+/// the left; the slab is `ny` left spacings thick in y and z.
+pub fn sod(nx: usize, ny: usize, gamma: f64, t_end: f64, dt_out: f64) -> Result<(Particles, RunParams)> {
+    if nx < 8 || nx % 2 != 0 {
+        return Err(Error::param("--nx", format!("need an even number ≥ 8, got {nx}")));
+    }
+    if ny < 12 || ny % 2 != 0 {
+        return Err(Error::param("--ny", format!("need an even number ≥ 12, got {ny}")));
+    }
+    let dx = 0.5 / nx as f64;
+    let width = ny as f64 * dx;
+    let domain = Domain {
+        periodic: true,
+        min: [-1.0, -0.5 * width, -0.5 * width],
+        max: [1.0, 0.5 * width, 0.5 * width],
+    };
+    let m = dx.powi(3);
+    let mut p = Particles::with_capacity(4 * nx * ny * ny + nx * ny * ny / 2);
+    let (lo, hi) = (domain.min, domain.max);
+    let u_left = 1.0 / ((gamma - 1.0) * 1.0);
+    let u_right = 0.1 / ((gamma - 1.0) * 0.125);
+    cubic_lattice(&mut p, lo, [0.0, hi[1], hi[2]], dx, m, |_| ([0.0; 3], u_left));
+    cubic_lattice(&mut p, [0.0, lo[1], lo[2]], hi, 2.0 * dx, m, |_| ([0.0; 3], u_right));
+    let params = adiabatic_params("sod", gamma, domain, t_end, dt_out);
+    Ok((p, params))
+}
+
+/// Sedov–Taylor blast (tests.md H2): ρ = 1 on an nx³ cubic lattice in the periodic unit box,
+/// E = 1 of thermal energy kernel-weighted over r < 2ηΔx (W with h = ηΔx), u ≈ 0 elsewhere.
+pub fn sedov(nx: usize, gamma: f64, t_end: f64, dt_out: f64) -> Result<(Particles, RunParams)> {
+    if nx < 8 {
+        return Err(Error::param("--nx", format!("need at least 8, got {nx}")));
+    }
+    let dx = 1.0 / nx as f64;
+    let domain = Domain {
+        periodic: true,
+        min: [-0.5; 3],
+        max: [0.5; 3],
+    };
+    let m = dx.powi(3);
+    let mut p = Particles::with_capacity(nx * nx * nx);
+    let h_dep = HFACT * dx;
+    cubic_lattice(&mut p, domain.min, domain.max, dx, m, |_| ([0.0; 3], 0.0));
+    let r = |i: usize| (0..3).map(|d| p.pos[d][i].powi(2)).sum::<f64>().sqrt();
+    let weights: Vec<f64> = (0..p.len()).map(|i| cubic::w(r(i), h_dep)).collect();
+    let wsum: f64 = weights.iter().sum();
+    let u_floor = 1e-8;
+    for (i, w) in weights.iter().enumerate() {
+        p.u[i] = u_floor + w / (wsum * m);
+    }
+    let params = adiabatic_params("sedov", gamma, domain, t_end, dt_out);
+    Ok((p, params))
+}
+
+/// Uniform periodic box for benchmarks: ρ = 1, u = 1, a smooth velocity field with
+/// compression (so viscosity and the switch work), nx³ particles on a cubic lattice.
+pub fn lattice(nx: usize, t_end: f64, dt_out: f64) -> Result<(Particles, RunParams)> {
+    if nx < 8 {
+        return Err(Error::param("--nx", format!("need at least 8, got {nx}")));
+    }
+    let dx = 1.0 / nx as f64;
+    let domain = Domain {
+        periodic: true,
+        min: [-0.5; 3],
+        max: [0.5; 3],
+    };
+    let tau = 2.0 * std::f64::consts::PI;
+    let mut p = Particles::with_capacity(nx * nx * nx);
+    cubic_lattice(&mut p, domain.min, domain.max, dx, dx.powi(3), |x| {
+        let v = [
+            0.1 * (tau * x[1]).sin(),
+            0.1 * (tau * x[2]).sin(),
+            0.1 * (tau * x[0]).sin() + 0.05 * (tau * x[2]).sin(),
+        ];
+        (v, 1.0)
+    });
+    let mut params = adiabatic_params("lattice", 5.0 / 3.0, domain, t_end, dt_out);
+    params.viscosity.switch = true;
+    Ok((p, params))
+}
+
+/// Converges h and ρ, then writes DIR/run.toml and DIR/snap_00000.h5 (refusing to overwrite
+/// an existing run).
+pub fn write_setup(dir: &Path, mut parts: Particles, params: RunParams, force: bool) -> Result<()> {
+    params.validate()?;
+    let toml_path = dir.join("run.toml");
+    if !force && (toml_path.exists() || snapshot_path(dir, 0).exists()) {
+        return Err(Error::Usage(format!(
+            "{} already holds a run; choose another --out or pass --force",
+            dir.display()
+        )));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    parts.alpha.fill(params.viscosity.alpha);
+    let state = IntegratorState {
+        time: 0.0,
+        step: 0,
+        dt_next: 0.0,
+        have_derivatives: false,
+    };
+    let mut sim = Simulation::new(parts, params, state);
+    sim.reorder();
+    sim.evaluate()?;
+    snapshot::write(&snapshot_path(dir, 0), &sim.parts, &sim.state, &sim.params)?;
+    let tmp = dir.join("run.toml.tmp");
+    std::fs::write(&tmp, sim.params.to_toml()).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, &toml_path).map_err(|e| Error::io(&toml_path, e))?;
+    Ok(())
+}

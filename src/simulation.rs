@@ -1,0 +1,297 @@
+//! The run: particles → tree → density → forces → integrator → output, with snapshots,
+//! the evolution log and exact resumption from the newest complete snapshot.
+
+use crate::density::{compute_density, DensityStats};
+use crate::diagnostics::totals;
+use crate::error::{Error, Result};
+use crate::evlog::EvLog;
+use crate::force::{compute_forces, ForceStats};
+use crate::integrator::{initial_step, rkf_step};
+use crate::morton;
+use crate::params::{Domain, RunParams};
+use crate::particles::Particles;
+use crate::snapshot::{self, list_snapshots, snapshot_path, IntegratorState};
+use crate::tree::Tree;
+use lodestar_kernels::Simd;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Which instantiation of the pair loops runs: the SIMD batches or the scalar reference.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KernelPath {
+    Simd,
+    Scalar,
+}
+
+/// Work counters of a run.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Counters {
+    /// derivative evaluations (density + force passes)
+    pub evaluations: u64,
+    /// particle-updates: one density + force evaluation of one particle
+    pub particle_updates: u64,
+    pub pairs: u64,
+    pub density_seconds: f64,
+    pub force_seconds: f64,
+    pub tree_seconds: f64,
+}
+
+pub struct Simulation {
+    pub params: RunParams,
+    pub parts: Particles,
+    pub state: IntegratorState,
+    pub kernels: KernelPath,
+    pub counters: Counters,
+    pub density_stats: DensityStats,
+    tree: Option<Tree>,
+}
+
+/// Density then forces at the particles' current state, with the tree refreshed first.
+fn evaluate(
+    tree: &mut Tree,
+    parts: &mut Particles,
+    params: &RunParams,
+    kernels: KernelPath,
+    counters: &mut Counters,
+) -> Result<DensityStats> {
+    let t0 = Instant::now();
+    tree.refresh(parts);
+    let t1 = Instant::now();
+    let domain = &params.domain;
+    let stats = match kernels {
+        KernelPath::Simd => compute_density::<Simd>(parts, tree, domain, &params.density)?,
+        KernelPath::Scalar => compute_density::<f64>(parts, tree, domain, &params.density)?,
+    };
+    let t2 = Instant::now();
+    tree.refresh(parts);
+    let t3 = Instant::now();
+    let fs: ForceStats = match kernels {
+        KernelPath::Simd => compute_forces::<Simd>(parts, tree, domain, params),
+        KernelPath::Scalar => compute_forces::<f64>(parts, tree, domain, params),
+    };
+    let t4 = Instant::now();
+    counters.evaluations += 1;
+    counters.particle_updates += parts.len() as u64;
+    counters.pairs += fs.pairs;
+    counters.tree_seconds += (t1 - t0).as_secs_f64() + (t3 - t2).as_secs_f64();
+    counters.density_seconds += (t2 - t1).as_secs_f64();
+    counters.force_seconds += (t4 - t3).as_secs_f64();
+    Ok(stats)
+}
+
+impl Simulation {
+    pub fn new(parts: Particles, params: RunParams, state: IntegratorState) -> Self {
+        Simulation {
+            params,
+            parts,
+            state,
+            kernels: KernelPath::Simd,
+            counters: Counters::default(),
+            density_stats: DensityStats::default(),
+            tree: None,
+        }
+    }
+
+    /// Wraps positions into a periodic box, sorts the particles along the Morton curve and
+    /// rebuilds the tree.
+    pub fn reorder(&mut self) {
+        let t0 = Instant::now();
+        let Domain {
+            periodic, min, max, ..
+        } = self.params.domain;
+        if periodic {
+            let size = self.params.domain.size();
+            for d in 0..3 {
+                for x in &mut self.parts.pos[d] {
+                    *x = min[d] + (*x - min[d]).rem_euclid(size[d]);
+                }
+            }
+        }
+        let (lo, hi) = bounds(&self.parts, periodic.then_some((min, max)));
+        // one cube for the keys, so tree cells are cubes even in thin slabs
+        let side = (0..3).map(|d| hi[d] - lo[d]).fold(1e-300, f64::max);
+        let size = [side; 3];
+        let (keys, order) = morton::sort_order(&self.parts.pos, &self.parts.id, lo, size);
+        self.parts.permute(&order);
+        self.tree = Some(Tree::build(&keys, &self.parts));
+        self.counters.tree_seconds += t0.elapsed().as_secs_f64();
+    }
+
+    /// Recomputes density and forces at the current state.
+    pub fn evaluate(&mut self) -> Result<()> {
+        if self.tree.is_none() {
+            self.reorder();
+        }
+        let tree = self.tree.as_mut().expect("tree built");
+        self.density_stats = evaluate(
+            tree,
+            &mut self.parts,
+            &self.params,
+            self.kernels,
+            &mut self.counters,
+        )?;
+        self.state.have_derivatives = true;
+        Ok(())
+    }
+
+    /// One global RKF1(2) step of length `dt`.
+    pub fn step(&mut self, dt: f64) -> Result<()> {
+        if !self.state.have_derivatives {
+            self.evaluate()?;
+        }
+        self.reorder();
+        let tree = self.tree.as_mut().expect("tree built");
+        let (params, kernels, counters) = (&self.params, self.kernels, &mut self.counters);
+        let mut last_stats = DensityStats::default();
+        let mut eval = |p: &mut Particles| {
+            last_stats = evaluate(tree, p, params, kernels, counters)?;
+            Ok(())
+        };
+        let dt_next = rkf_step(&mut self.parts, &self.params, dt, &mut eval)?;
+        self.density_stats = last_stats;
+        self.state.time += dt;
+        self.state.step += 1;
+        self.state.dt_next = dt_next;
+        Ok(())
+    }
+
+    /// The step the integrator asks for next.
+    pub fn next_dt(&self) -> f64 {
+        if self.state.dt_next > 0.0 {
+            self.state.dt_next
+        } else {
+            initial_step(&self.parts, &self.params)
+        }
+    }
+}
+
+/// Bounding box for the Morton keys: the periodic box, or the particles' extent.
+fn bounds(p: &Particles, periodic: Option<([f64; 3], [f64; 3])>) -> ([f64; 3], [f64; 3]) {
+    if let Some(b) = periodic {
+        return b;
+    }
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for d in 0..3 {
+        for &x in &p.pos[d] {
+            lo[d] = lo[d].min(x);
+            hi[d] = hi[d].max(x);
+        }
+    }
+    (lo, hi)
+}
+
+/// What a finished run reports.
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    pub snapshots: Vec<PathBuf>,
+    pub steps: u64,
+    pub time: f64,
+    pub counters: Counters,
+    pub wall_seconds: f64,
+}
+
+/// Evolves the run described by `param_path` (DIR/run.toml) from DIR's first snapshot, or
+/// with `resume` from its newest complete one, writing snapshots and DIR/evolution.ev.
+pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary> {
+    let params = RunParams::load(param_path)?;
+    let dir = param_path
+        .parent()
+        .map(|d| if d.as_os_str().is_empty() { Path::new(".") } else { d })
+        .unwrap_or(Path::new("."));
+    let snaps = list_snapshots(dir)?;
+    let Some((first_index, _)) = snaps.first() else {
+        return Err(Error::Usage(format!(
+            "no snapshot in {}: run `lodestar setup` first",
+            dir.display()
+        )));
+    };
+    let (start_index, start_path) = if resume {
+        snaps.last().cloned().expect("non-empty")
+    } else {
+        if let Some((i, _)) = snaps.iter().find(|(i, _)| i > first_index) {
+            return Err(Error::Usage(format!(
+                "{} already holds snapshot {i:05} from an earlier run: use --resume to continue it, or set up a fresh directory",
+                dir.display()
+            )));
+        }
+        snaps[0].clone()
+    };
+    let snap = snapshot::read(&start_path)?;
+    if snap.problem != params.run.problem {
+        return Err(Error::Usage(format!(
+            "{} is a `{}` snapshot but {} describes `{}`",
+            start_path.display(),
+            snap.problem,
+            param_path.display(),
+            params.run.problem
+        )));
+    }
+    let ev_path = dir.join("evolution.ev");
+    let mut log = if resume {
+        EvLog::resume(&ev_path, snap.state.time)?
+    } else {
+        EvLog::create(&ev_path)?
+    };
+    let mut sim = Simulation::new(snap.parts, params, snap.state);
+    let wall = Instant::now();
+    if !sim.state.have_derivatives {
+        sim.evaluate()?;
+    }
+    if !resume {
+        log.append(sim.state.time, &totals(&sim.parts))?;
+    }
+    let prm = sim.params.run.clone();
+    let eps = 1e-12 * prm.t_end.max(prm.dt_out);
+    let mut index = start_index;
+    let mut written = Vec::new();
+    let mut next_log = next_multiple(sim.state.time, prm.dt_log, eps);
+    while sim.state.time < prm.t_end - eps {
+        let target = next_multiple(sim.state.time, prm.dt_out, eps).min(prm.t_end);
+        let mut dt = sim.next_dt();
+        let hits_output = sim.state.time + dt >= target - eps;
+        if hits_output {
+            dt = target - sim.state.time;
+        }
+        sim.step(dt)?;
+        if hits_output {
+            sim.state.time = target;
+        }
+        if hits_output || prm.dt_log == 0.0 || sim.state.time >= next_log - eps {
+            log.append(sim.state.time, &totals(&sim.parts))?;
+            next_log = next_multiple(sim.state.time, prm.dt_log, eps);
+        }
+        if hits_output {
+            index += 1;
+            let path = snapshot_path(dir, index);
+            snapshot::write(&path, &sim.parts, &sim.state, &sim.params)?;
+            if verbose {
+                println!(
+                    "t = {:.6e}  step {:6}  dt = {:.3e}  -> {}  ({:.1} s)",
+                    sim.state.time,
+                    sim.state.step,
+                    dt,
+                    path.display(),
+                    wall.elapsed().as_secs_f64()
+                );
+            }
+            written.push(path);
+        }
+    }
+    Ok(RunSummary {
+        snapshots: written,
+        steps: sim.state.step,
+        time: sim.state.time,
+        counters: sim.counters,
+        wall_seconds: wall.elapsed().as_secs_f64(),
+    })
+}
+
+/// The first multiple of `interval` after `t` (by more than `eps`); infinity if interval is 0.
+fn next_multiple(t: f64, interval: f64, eps: f64) -> f64 {
+    if interval <= 0.0 {
+        return f64::INFINITY;
+    }
+    let k = ((t + eps) / interval).floor() + 1.0;
+    k * interval
+}

@@ -1,0 +1,279 @@
+//! HDF5 snapshots in Phantom's layout (interface.md): `/header` holds every value as a
+//! dataset, `/particles` the per-particle arrays in id order, and `/integrator` what an
+//! exact resume needs. Files are written under a temporary name and renamed when complete.
+
+use crate::eos::ieos;
+use crate::error::{Error, Result};
+use crate::params::RunParams;
+use crate::particles::Particles;
+use hdf5::types::VarLenUnicode;
+use hdf5::{File, Group, H5Type};
+use std::path::{Path, PathBuf};
+
+/// Integrator state carried between steps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IntegratorState {
+    pub time: f64,
+    /// steps taken so far
+    pub step: u64,
+    /// length of the next step (0 before the first)
+    pub dt_next: f64,
+    /// whether the particles' derivatives are those of their current state (FSAL)
+    pub have_derivatives: bool,
+}
+
+pub struct Snapshot {
+    pub parts: Particles,
+    pub state: IntegratorState,
+    pub problem: String,
+}
+
+/// `DIR/snap_NNNNN.h5`.
+pub fn snapshot_path(dir: &Path, index: usize) -> PathBuf {
+    dir.join(format!("snap_{index:05}.h5"))
+}
+
+/// Index of a snapshot file name (`snap_NNNNN.h5`), if it is one.
+pub fn snapshot_index(path: &Path) -> Option<usize> {
+    let name = path.file_name()?.to_str()?;
+    let digits = name.strip_prefix("snap_")?.strip_suffix(".h5")?;
+    if digits.len() == 5 {
+        digits.parse().ok()
+    } else {
+        None
+    }
+}
+
+/// Complete snapshots in `dir`, sorted by index.
+pub fn list_snapshots(dir: &Path) -> Result<Vec<(usize, PathBuf)>> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let path = entry.map_err(|e| Error::io(dir, e))?.path();
+        if let Some(i) = snapshot_index(&path) {
+            out.push((i, path));
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> Error + '_ {
+    move |e| Error::snapshot(path, e)
+}
+
+fn scalar<T: H5Type>(g: &Group, name: &str, v: T) -> hdf5::Result<()> {
+    g.new_dataset::<T>().create(name)?.write_scalar(&v)
+}
+
+fn string(g: &Group, name: &str, v: &str) -> hdf5::Result<()> {
+    let s: VarLenUnicode = v.parse().expect("no NUL in header strings");
+    g.new_dataset::<VarLenUnicode>()
+        .create(name)?
+        .write_scalar(&s)
+}
+
+fn array<T: H5Type>(g: &Group, name: &str, v: &[T]) -> hdf5::Result<()> {
+    g.new_dataset::<T>().shape(v.len()).create(name)?.write_raw(v)
+}
+
+fn vectors(g: &Group, name: &str, v: &[Vec<f64>; 3], order: &[usize]) -> hdf5::Result<()> {
+    let flat: Vec<f64> = order
+        .iter()
+        .flat_map(|&i| [v[0][i], v[1][i], v[2][i]])
+        .collect();
+    g.new_dataset::<f64>()
+        .shape((order.len(), 3))
+        .create(name)?
+        .write_raw(&flat)
+}
+
+fn reordered<T: Copy>(v: &[T], order: &[usize]) -> Vec<T> {
+    order.iter().map(|&i| v[i]).collect()
+}
+
+/// Writes a snapshot atomically: `path.tmp`, then rename.
+pub fn write(
+    path: &Path,
+    parts: &Particles,
+    state: &IntegratorState,
+    params: &RunParams,
+) -> Result<()> {
+    hdf5::silence_errors(true);
+    let tmp = path.with_extension("h5.tmp");
+    let result = write_file(&tmp, parts, state, params)
+        .map_err(h5err(path))
+        .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+fn write_file(
+    tmp: &Path,
+    p: &Particles,
+    state: &IntegratorState,
+    params: &RunParams,
+) -> hdf5::Result<()> {
+    let mut order: Vec<usize> = (0..p.len()).collect();
+    order.sort_unstable_by_key(|&i| p.id[i]);
+    let file = File::create(tmp)?;
+    let hdr = file.create_group("header")?;
+    let u = params.units;
+    scalar(&hdr, "time", state.time)?;
+    scalar(&hdr, "udist", u.udist)?;
+    scalar(&hdr, "umass", u.umass)?;
+    scalar(&hdr, "utime", u.utime())?;
+    scalar(&hdr, "umagfd", u.umagfd())?;
+    scalar(&hdr, "hfact", params.density.hfact)?;
+    scalar(&hdr, "gamma", params.eos.gamma)?;
+    scalar(&hdr, "ieos", ieos(&params.eos))?;
+    scalar(&hdr, "nparttot", p.len() as i64)?;
+    scalar(&hdr, "nptmass", 0i32)?;
+    scalar(&hdr, "ntypes", 8i32)?;
+    let mut massoftype = [0.0f64; 8];
+    let mut npartoftype = [0i32; 8];
+    for (i, &t) in p.itype.iter().enumerate() {
+        let slot = (t.max(1) - 1) as usize % 8;
+        npartoftype[slot] += 1;
+        massoftype[slot] = p.mass[i];
+    }
+    array(&hdr, "massoftype", &massoftype)?;
+    array(&hdr, "npartoftype", &npartoftype)?;
+    scalar(&hdr, "ndustsmall", 0i32)?;
+    scalar(&hdr, "ndustlarge", 0i32)?;
+    string(&hdr, "code", "lodestar")?;
+    string(&hdr, "version", env!("CARGO_PKG_VERSION"))?;
+    string(&hdr, "mhd_formalism", "none")?;
+    string(&hdr, "problem", &params.run.problem)?;
+    scalar(&hdr, "periodic", i32::from(params.domain.periodic))?;
+    for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+        scalar(&hdr, &format!("{axis}min"), params.domain.min[k])?;
+        scalar(&hdr, &format!("{axis}max"), params.domain.max[k])?;
+    }
+    let g = file.create_group("particles")?;
+    vectors(&g, "xyz", &p.pos, &order)?;
+    vectors(&g, "vxyz", &p.vel, &order)?;
+    array(&g, "h", &reordered(&p.h, &order))?;
+    array(&g, "rho", &reordered(&p.rho, &order))?;
+    array(&g, "mass", &reordered(&p.mass, &order))?;
+    array(&g, "itype", &reordered(&p.itype, &order))?;
+    let iorig: Vec<i64> = order.iter().map(|&i| p.id[i] as i64).collect();
+    array(&g, "iorig", &iorig)?;
+    array(&g, "u", &reordered(&p.u, &order))?;
+    array(&g, "alpha", &reordered(&p.alpha, &order))?;
+    array(&g, "dt", &reordered(&p.dt, &order))?;
+    let ig = file.create_group("integrator")?;
+    scalar(&ig, "step", state.step as i64)?;
+    scalar(&ig, "dt_next", state.dt_next)?;
+    scalar(&ig, "have_derivatives", i32::from(state.have_derivatives))?;
+    array(&ig, "omega", &reordered(&p.omega, &order))?;
+    array(&ig, "divv", &reordered(&p.divv, &order))?;
+    vectors(&ig, "curlv", &p.curlv, &order)?;
+    vectors(&ig, "axyz", &p.acc, &order)?;
+    array(&ig, "du", &reordered(&p.du, &order))?;
+    array(&ig, "dalpha", &reordered(&p.dalpha, &order))?;
+    file.close()?;
+    Ok(())
+}
+
+/// Reads a snapshot, checking every dataset's presence and shape.
+pub fn read(path: &Path) -> Result<Snapshot> {
+    hdf5::silence_errors(true);
+    if !path.is_file() {
+        return Err(Error::snapshot(path, "no such file"));
+    }
+    let bad = |msg: String| Error::snapshot(path, msg);
+    let file = File::open(path).map_err(|e| bad(format!("not a readable HDF5 file ({e})")))?;
+    let group = |name: &str| {
+        file.group(name)
+            .map_err(|_| bad(format!("missing group /{name}")))
+    };
+    let hdr = group("header")?;
+    let pg = group("particles")?;
+    let ig = group("integrator")?;
+    let get_scalar = |g: &Group, gname: &str, name: &str| -> Result<f64> {
+        let ds = g
+            .dataset(name)
+            .map_err(|_| bad(format!("missing dataset /{gname}/{name}")))?;
+        ds.read_scalar::<f64>()
+            .or_else(|_| ds.read_scalar::<i64>().map(|v| v as f64))
+            .or_else(|_| ds.read_scalar::<i32>().map(f64::from))
+            .map_err(|e| bad(format!("/{gname}/{name}: {e}")))
+    };
+    let n = get_scalar(&hdr, "header", "nparttot")? as usize;
+    let time = get_scalar(&hdr, "header", "time")?;
+    let problem = hdr
+        .dataset("problem")
+        .and_then(|d| d.read_scalar::<VarLenUnicode>())
+        .map(|s| s.as_str().to_string())
+        .map_err(|_| bad("missing dataset /header/problem".into()))?;
+    let read_vec = |g: &Group, gname: &str, name: &str, cols: usize| -> Result<Vec<f64>> {
+        let ds = g
+            .dataset(name)
+            .map_err(|_| bad(format!("missing dataset /{gname}/{name}")))?;
+        let want: Vec<usize> = if cols == 1 { vec![n] } else { vec![n, cols] };
+        if ds.shape() != want {
+            return Err(bad(format!(
+                "/{gname}/{name} has shape {:?}, expected {want:?}",
+                ds.shape()
+            )));
+        }
+        ds.read_raw::<f64>()
+            .map_err(|e| bad(format!("/{gname}/{name}: {e}")))
+    };
+    let split3 = |flat: Vec<f64>| -> [Vec<f64>; 3] {
+        std::array::from_fn(|d| flat.iter().skip(d).step_by(3).cloned().collect())
+    };
+    let read_ints = |name: &str| -> Result<Vec<i64>> {
+        let ds = pg
+            .dataset(name)
+            .map_err(|_| bad(format!("missing dataset /particles/{name}")))?;
+        if ds.shape() != vec![n] {
+            return Err(bad(format!(
+                "/particles/{name} has shape {:?}, expected [{n}]",
+                ds.shape()
+            )));
+        }
+        ds.read_raw::<i64>()
+            .map_err(|e| bad(format!("/particles/{name}: {e}")))
+    };
+    let iorig = read_ints("iorig")?;
+    let itype = read_ints("itype")?;
+    let mut parts = Particles {
+        id: iorig.iter().map(|&i| i as u64).collect(),
+        itype: itype.iter().map(|&t| t as i8).collect(),
+        mass: read_vec(&pg, "particles", "mass", 1)?,
+        pos: split3(read_vec(&pg, "particles", "xyz", 3)?),
+        vel: split3(read_vec(&pg, "particles", "vxyz", 3)?),
+        u: read_vec(&pg, "particles", "u", 1)?,
+        alpha: read_vec(&pg, "particles", "alpha", 1)?,
+        h: read_vec(&pg, "particles", "h", 1)?,
+        rho: read_vec(&pg, "particles", "rho", 1)?,
+        omega: read_vec(&ig, "integrator", "omega", 1)?,
+        divv: read_vec(&ig, "integrator", "divv", 1)?,
+        curlv: split3(read_vec(&ig, "integrator", "curlv", 3)?),
+        acc: split3(read_vec(&ig, "integrator", "axyz", 3)?),
+        du: read_vec(&ig, "integrator", "du", 1)?,
+        dalpha: read_vec(&ig, "integrator", "dalpha", 1)?,
+        dt: read_vec(&pg, "particles", "dt", 1)?,
+    };
+    let finite = parts.arrays_mut().iter().all(|a| a.iter().all(|v| v.is_finite()));
+    if !finite {
+        return Err(bad("particle data contains NaN or infinity".into()));
+    }
+    if parts.h.iter().chain(&parts.mass).any(|&v| v <= 0.0) {
+        return Err(bad("non-positive smoothing length or mass".into()));
+    }
+    let state = IntegratorState {
+        time,
+        step: get_scalar(&ig, "integrator", "step")? as u64,
+        dt_next: get_scalar(&ig, "integrator", "dt_next")?,
+        have_derivatives: get_scalar(&ig, "integrator", "have_derivatives")? != 0.0,
+    };
+    Ok(Snapshot {
+        parts,
+        state,
+        problem,
+    })
+}

@@ -1,0 +1,166 @@
+//! An octree over the Morton order: every node owns a contiguous index range of the sorted
+//! particles. Nodes are stored in depth-first order with a skip pointer (`next`), so walks
+//! need no stack. Leaves are the particle groups of the pair loops. Boxes are tight around
+//! the particles and are refreshed (with h_max) after particles move, without a rebuild.
+
+use crate::params::Domain;
+use crate::particles::Particles;
+use rayon::prelude::*;
+
+/// Largest number of particles in a leaf (a group of the pair loops).
+pub const LEAF_SIZE: usize = 32;
+
+#[derive(Clone, Copy, Debug)]
+pub struct Node {
+    pub start: usize,
+    pub end: usize,
+    /// index of the next node outside this subtree (nodes.len() at the end)
+    pub next: usize,
+    pub leaf: bool,
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    pub hmax: f64,
+}
+
+impl Node {
+    pub fn centre(&self) -> [f64; 3] {
+        [
+            0.5 * (self.lo[0] + self.hi[0]),
+            0.5 * (self.lo[1] + self.hi[1]),
+            0.5 * (self.lo[2] + self.hi[2]),
+        ]
+    }
+
+    pub fn half(&self) -> [f64; 3] {
+        [
+            0.5 * (self.hi[0] - self.lo[0]),
+            0.5 * (self.hi[1] - self.lo[1]),
+            0.5 * (self.hi[2] - self.lo[2]),
+        ]
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Tree {
+    pub nodes: Vec<Node>,
+    /// indices of the leaf nodes, in particle order
+    pub leaves: Vec<usize>,
+}
+
+impl Tree {
+    /// Builds the topology from sorted Morton keys, then fits boxes to `parts`.
+    pub fn build(keys: &[u64], parts: &Particles) -> Tree {
+        let mut tree = Tree {
+            nodes: Vec::new(),
+            leaves: Vec::new(),
+        };
+        if !keys.is_empty() {
+            tree.split(keys, 0, keys.len(), 0);
+        }
+        tree.refresh(parts);
+        tree
+    }
+
+    fn split(&mut self, keys: &[u64], start: usize, end: usize, level: u32) {
+        let me = self.nodes.len();
+        let leaf = end - start <= LEAF_SIZE || level == crate::morton::BITS;
+        self.nodes.push(Node {
+            start,
+            end,
+            next: 0,
+            leaf,
+            lo: [0.0; 3],
+            hi: [0.0; 3],
+            hmax: 0.0,
+        });
+        if leaf {
+            self.leaves.push(me);
+        } else {
+            let shift = 3 * (crate::morton::BITS - 1 - level);
+            let mut s = start;
+            for digit in 0..8u64 {
+                let e = s + keys[s..end].partition_point(|&k| (k >> shift) & 7 <= digit);
+                if e > s {
+                    self.split(keys, s, e, level + 1);
+                }
+                s = e;
+            }
+        }
+        self.nodes[me].next = self.nodes.len();
+    }
+
+    /// Refits every box and h_max to the current positions and smoothing lengths.
+    pub fn refresh(&mut self, parts: &Particles) {
+        let fitted: Vec<([f64; 3], [f64; 3], f64)> = self
+            .leaves
+            .par_iter()
+            .map(|&l| {
+                let n = &self.nodes[l];
+                let mut lo = [f64::INFINITY; 3];
+                let mut hi = [f64::NEG_INFINITY; 3];
+                let mut hmax = 0.0f64;
+                for i in n.start..n.end {
+                    for d in 0..3 {
+                        lo[d] = lo[d].min(parts.pos[d][i]);
+                        hi[d] = hi[d].max(parts.pos[d][i]);
+                    }
+                    hmax = hmax.max(parts.h[i]);
+                }
+                (lo, hi, hmax)
+            })
+            .collect();
+        for (&l, (lo, hi, hmax)) in self.leaves.iter().zip(fitted) {
+            let n = &mut self.nodes[l];
+            n.lo = lo;
+            n.hi = hi;
+            n.hmax = hmax;
+        }
+        // children follow their parent in depth-first order: merge bottom-up
+        for i in (0..self.nodes.len()).rev() {
+            if self.nodes[i].leaf {
+                continue;
+            }
+            let mut lo = [f64::INFINITY; 3];
+            let mut hi = [f64::NEG_INFINITY; 3];
+            let mut hmax = 0.0f64;
+            let mut c = i + 1;
+            while c < self.nodes[i].next {
+                let child = &self.nodes[c];
+                for d in 0..3 {
+                    lo[d] = lo[d].min(child.lo[d]);
+                    hi[d] = hi[d].max(child.hi[d]);
+                }
+                hmax = hmax.max(child.hmax);
+                c = child.next;
+            }
+            let n = &mut self.nodes[i];
+            n.lo = lo;
+            n.hi = hi;
+            n.hmax = hmax;
+        }
+    }
+}
+
+/// Separation a − b along one axis, wrapped to the nearest periodic image.
+#[inline]
+pub fn wrap(d: f64, size: f64, periodic: bool) -> f64 {
+    if periodic {
+        d - size * (d / size).round()
+    } else {
+        d
+    }
+}
+
+/// Squared gap between two boxes given by centres and half-widths (0 if they overlap).
+#[inline]
+pub fn box_gap2(ca: [f64; 3], ha: [f64; 3], cb: [f64; 3], hb: [f64; 3], domain: &Domain) -> f64 {
+    let size = domain.size();
+    let mut g2 = 0.0;
+    for d in 0..3 {
+        let sep = wrap(cb[d] - ca[d], size[d], domain.periodic).abs() - ha[d] - hb[d];
+        if sep > 0.0 {
+            g2 += sep * sep;
+        }
+    }
+    g2
+}
