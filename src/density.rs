@@ -220,12 +220,14 @@ fn iterate(
     if !converged {
         return Ok(None);
     }
-    let scale = -1.0 / (omega * rho_h);
+    // ∇·v = −(1/Ωρ) Σ m v_ab·∇W; ∇×v = +(1/Ωρ) Σ m v_ab × ∇W, since ∂_j v_k ≈
+    // −(1/Ωρ) Σ m (v_ab)_k ∂_j W (spec §2 prints the curl with the opposite sign)
+    let scale = 1.0 / (omega * rho_h);
     Ok(Some(Converged {
         h,
         rho: rho_h,
         omega,
-        divv: scale * res.divv_sum,
+        divv: -scale * res.divv_sum,
         curlv: res.curlv_sum.map(|c| scale * c),
         neighbours: res.count,
         iterations: s.iterations,

@@ -17,7 +17,7 @@ use std::path::Path;
 pub const HFACT: f64 = 1.2;
 
 /// Parameters shared by the dimensionless adiabatic verification problems.
-fn adiabatic_params(problem: &str, gamma: f64, domain: Domain, t_end: f64, dt_out: f64) -> RunParams {
+pub fn adiabatic_params(problem: &str, gamma: f64, domain: Domain, t_end: f64, dt_out: f64) -> RunParams {
     RunParams {
         run: RunSection {
             problem: problem.to_string(),
@@ -55,8 +55,9 @@ fn adiabatic_params(problem: &str, gamma: f64, domain: Domain, t_end: f64, dt_ou
     }
 }
 
-/// Appends a cubic lattice of spacing `dx` filling [lo, hi) (cell-centred), mass `m` each.
-fn cubic_lattice(
+/// Appends a cubic lattice of spacing `dx` filling [lo, hi) (cell-centred), mass `m` each;
+/// `state(x)` gives each particle's velocity and u.
+pub fn cubic_lattice(
     p: &mut Particles,
     lo: [f64; 3],
     hi: [f64; 3],

@@ -117,6 +117,11 @@ impl Simulation {
         self.counters.tree_seconds += t0.elapsed().as_secs_f64();
     }
 
+    /// The tree of the current particle order (built by [`Simulation::reorder`]).
+    pub fn tree(&self) -> &Tree {
+        self.tree.as_ref().expect("reorder() builds the tree")
+    }
+
     /// Recomputes density and forces at the current state.
     pub fn evaluate(&mut self) -> Result<()> {
         if self.tree.is_none() {

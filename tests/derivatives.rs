@@ -1,0 +1,148 @@
+//! Unit-level derivative tests on a lattice (tests.md U2, U3, U9, U14).
+
+mod common;
+use common::*;
+use lodestar::simulation::KernelPath;
+
+/// Ω of the cubic spline on a cubic lattice at h = 1.2Δx, from an independent lattice sum
+/// (Ω ≠ 1 on a lattice: ρ_sum(h) is not flat there).
+const OMEGA_LATTICE: f64 = 0.980879;
+
+#[test]
+fn u2_lattice_density_has_57_neighbours() {
+    let nx = 100;
+    let mut sim = lattice_sim(nx, 5.0, |_| ([0.0; 3], 1.0), |_| {});
+    // start away from the answer so the iteration has work to do
+    sim.parts.h.iter_mut().for_each(|h| *h *= 1.1);
+    sim.evaluate().unwrap();
+    let dx = 1.0 / nx as f64;
+    let stats = sim.density_stats;
+    for i in 0..sim.parts.len() {
+        assert!((sim.parts.h[i] / (1.2 * dx) - 1.0).abs() < 3.6e-4, "h = {}", sim.parts.h[i]);
+        assert!((sim.parts.omega[i] - OMEGA_LATTICE).abs() < 1e-4, "Ω = {}", sim.parts.omega[i]);
+    }
+    assert_eq!(stats.neighbours_min, 57);
+    assert_eq!(stats.neighbours_max, 57);
+    // from converged h the Newton solve needs at most 3 evaluations
+    sim.evaluate().unwrap();
+    assert!(sim.density_stats.iterations_max <= 3, "{:?}", sim.density_stats);
+    assert_eq!(sim.density_stats.bisected, 0);
+}
+
+fn velocity(x: [f64; 3]) -> [f64; 3] {
+    let s = |a: f64| (TAU * a).sin();
+    let c = |a: f64| (TAU * a).cos();
+    [
+        0.5 / std::f64::consts::PI * s(x[0]),
+        0.5 / std::f64::consts::PI * (s(x[0]) - s(x[2])),
+        0.05 / std::f64::consts::PI * c(2.0 * x[1]),
+    ]
+}
+
+/// u(x) = 1 + 0.5 sin 2πx + 0.25 cos 2πy, so that a = −(γ−1)∇u on a uniform lattice.
+fn energy(x: [f64; 3]) -> f64 {
+    1.0 + 0.5 * (TAU * x[0]).sin() + 0.25 * (TAU * x[1]).cos()
+}
+
+#[test]
+fn u3_hydro_derivatives_match_analytic() {
+    let nx = 100;
+    let mut sim = lattice_sim(nx, 1.0, |x| (velocity(x), energy(x)), |p| {
+        p.viscosity.alpha = 0.0;
+        p.conductivity.alpha_u = 0.0;
+    });
+    sim.evaluate().unwrap();
+    let p = &sim.parts;
+    let n = p.len();
+    let x = |i: usize| [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
+    let exact = |f: &dyn Fn([f64; 3]) -> f64| -> Vec<f64> { (0..n).map(|i| f(x(i))).collect() };
+    let divv = exact(&|x| (TAU * x[0]).cos());
+    let curl_x = exact(&|x| -0.2 * (2.0 * TAU * x[1]).sin() + (TAU * x[2]).cos());
+    let curl_z = exact(&|x| (TAU * x[0]).cos());
+    let e_div = rel_max_err(&p.divv, &divv);
+    let e_cx = rel_max_err(&p.curlv[0], &curl_x);
+    let e_cy = p.curlv[1].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let e_cz = rel_max_err(&p.curlv[2], &curl_z);
+    // pressure force −∇P/ρ = −(γ−1)∇u (ρ = 1); du/dt = −(P/ρ)∇·v = −(γ−1) u ∇·v
+    let g1 = 2.0 / 3.0;
+    let ax = exact(&|x| -g1 * 0.5 * TAU * (TAU * x[0]).cos());
+    let ay = exact(&|x| g1 * 0.25 * TAU * (TAU * x[1]).sin());
+    let du = exact(&|x| -g1 * energy(x) * (TAU * x[0]).cos());
+    let e_ax = rel_max_err(&p.acc[0], &ax);
+    let e_ay = rel_max_err(&p.acc[1], &ay);
+    let e_az = p.acc[2].iter().fold(0.0f64, |m, v| m.max(v.abs())) / 2.0;
+    let e_du = rel_max_err(&p.du, &du);
+    println!("U3: divv {e_div:.2e} curl {e_cx:.2e} {e_cy:.2e} {e_cz:.2e} force {e_ax:.2e} {e_ay:.2e} {e_az:.2e} du {e_du:.2e}");
+    assert!(e_div < 1e-3, "∇·v error {e_div}");
+    assert!(e_cx < 1.5e-3 && e_cy < 1e-12 && e_cz < 1e-3, "curl errors");
+    assert!(e_ax < 1e-3 && e_ay < 1e-3 && e_az < 1e-12, "force errors");
+    assert!(e_du < 1e-3, "du/dt error {e_du}");
+}
+
+#[test]
+fn u9_uniform_state_stays_uniform_and_u14_momentum_is_conserved() {
+    let mut sim = lattice_sim(24, 1.0, |_| ([0.3, -0.2, 0.1], 2.0), |p| {
+        p.viscosity.alpha = 1.0;
+    });
+    sim.evaluate().unwrap();
+    let p = &sim.parts;
+    let amax = (0..3).flat_map(|d| p.acc[d].iter()).fold(0.0f64, |m, v| m.max(v.abs()));
+    let dumax = p.du.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    // force scale P/(ρ h) = (2/3 · 2)/(1.2/24) ≈ 27
+    assert!(amax < 1e-12 * 27.0, "uniform state accelerates: {amax}");
+    assert!(dumax < 1e-12 * 27.0, "uniform state heats: {dumax}");
+
+    // a perturbed, shearing state: forces are pairwise antisymmetric
+    let mut sim = lattice_sim(20, 1.0, |x| (velocity(x), energy(x)), |p| p.viscosity.alpha = 1.0);
+    for i in 0..sim.parts.len() {
+        let s = (i as f64 * 0.618_034).fract() - 0.5;
+        sim.parts.pos[0][i] += 0.1 / 20.0 * s;
+    }
+    sim.evaluate().unwrap();
+    let p = &sim.parts;
+    let mut total = [0.0f64; 3];
+    let mut scale = 0.0f64;
+    let mut power = 0.0;
+    for i in 0..p.len() {
+        for d in 0..3 {
+            total[d] += p.mass[i] * p.acc[d][i];
+            scale += (p.mass[i] * p.acc[d][i]).abs();
+            power += p.mass[i] * p.vel[d][i] * p.acc[d][i];
+        }
+        power += p.mass[i] * p.du[i];
+    }
+    for t in total {
+        assert!(t.abs() < 1e-14 * scale, "Σ m a = {t} (scale {scale})");
+    }
+    // energy: d/dt Σ m(v²/2 + u) = 0 to round-off
+    assert!(power.abs() < 1e-12 * scale, "dE/dt = {power}");
+}
+
+#[test]
+fn simd_and_scalar_loops_agree() {
+    let make = || {
+        let mut s = lattice_sim(16, 1.0, |x| (velocity(x), energy(x)), |p| p.viscosity.switch = true);
+        for i in 0..s.parts.len() {
+            let f = (i as f64 * 0.754_877).fract() - 0.5;
+            s.parts.pos[1][i] += 0.2 / 16.0 * f;
+        }
+        s
+    };
+    let mut a = make();
+    a.evaluate().unwrap();
+    let mut b = make();
+    b.kernels = KernelPath::Scalar;
+    b.evaluate().unwrap();
+    assert_eq!(a.parts.id, b.parts.id);
+    for (x, y) in [
+        (&a.parts.rho, &b.parts.rho),
+        (&a.parts.h, &b.parts.h),
+        (&a.parts.acc[0], &b.parts.acc[0]),
+        (&a.parts.acc[1], &b.parts.acc[1]),
+        (&a.parts.du, &b.parts.du),
+        (&a.parts.divv, &b.parts.divv),
+    ] {
+        let e = rel_max_err(x, y);
+        assert!(e < 1e-12, "SIMD and scalar differ by {e}");
+    }
+}

@@ -1,0 +1,81 @@
+//! The tree's candidate lists hold every pair the loops need (tests.md: brute force, exact).
+
+mod common;
+use bumpalo::Bump;
+use common::*;
+use lodestar::neighbours::{gather, Search};
+use lodestar::params::Domain;
+use lodestar::particles::Particles;
+use lodestar::simulation::Simulation;
+use lodestar::tree::wrap;
+
+fn sep2(p: &Particles, d: &Domain, i: usize, j: usize) -> f64 {
+    let size = d.size();
+    (0..3)
+        .map(|k| wrap(p.pos[k][i] - p.pos[k][j], size[k], d.periodic).powi(2))
+        .sum()
+}
+
+/// Every b with r_ab < 2 max(h_a, h_b) (Mutual) or < 2h_a (Radius) is a candidate of a's group.
+fn check_against_brute_force(sim: &mut Simulation) {
+    sim.reorder();
+    sim.evaluate().unwrap();
+    sim.reorder();
+    let p = &sim.parts;
+    let d = sim.params.domain;
+    let tree = sim.tree().clone();
+    let bump = Bump::new();
+    let mut checked = 0usize;
+    for (k, &g) in tree.leaves.iter().enumerate() {
+        if k % 7 != 0 {
+            continue;
+        }
+        let node = tree.nodes[g];
+        let mutual = gather(&bump, &tree, p, &d, g, Search::Mutual);
+        let hmax = (node.start..node.end).map(|i| p.h[i]).fold(0.0, f64::max);
+        let radial = gather(&bump, &tree, p, &d, g, Search::Radius(2.0 * hmax));
+        let mut m: Vec<usize> = mutual.idx.iter().cloned().collect();
+        let mut r: Vec<usize> = radial.idx.iter().cloned().collect();
+        m.sort_unstable();
+        r.sort_unstable();
+        for a in node.start..node.end {
+            for b in 0..p.len() {
+                let s2 = sep2(p, &d, a, b);
+                if s2 < (2.0 * p.h[a].max(p.h[b])).powi(2) {
+                    assert!(m.binary_search(&b).is_ok(), "mutual pair ({a},{b}) missing");
+                    checked += 1;
+                }
+                if s2 < (2.0 * p.h[a]).powi(2) {
+                    assert!(r.binary_search(&b).is_ok(), "gather pair ({a},{b}) missing");
+                }
+            }
+        }
+    }
+    assert!(checked > 1000);
+}
+
+#[test]
+fn periodic_uniform_and_clustered_match_brute_force() {
+    let mut sim = lattice_sim(12, 1.0, |_| ([0.0; 3], 1.0), |_| {});
+    check_against_brute_force(&mut sim);
+    // clustered: squeeze the lattice towards a corner (density contrast ~ 10²)
+    let mut sim = lattice_sim(22, 1.0, |_| ([0.0; 3], 1.0), |_| {});
+    for k in 0..3 {
+        for x in &mut sim.parts.pos[k] {
+            let t = *x + 0.5;
+            *x = t * (0.25 + 0.75 * t) - 0.5;
+        }
+    }
+    check_against_brute_force(&mut sim);
+}
+
+#[test]
+fn open_clustered_matches_brute_force() {
+    let mut sim = lattice_sim(14, 1.0, |_| ([0.0; 3], 1.0), |p| p.domain.periodic = false);
+    for k in 0..3 {
+        for x in &mut sim.parts.pos[k] {
+            *x = x.signum() * x.abs().powf(2.5);
+        }
+    }
+    check_against_brute_force(&mut sim);
+}
