@@ -75,9 +75,11 @@ enum Problem {
         /// particles per 0.5 in x in the dense left state
         #[arg(long, default_value_t = 128)]
         nx: usize,
-        /// slab thickness in y and z, in left-state particle spacings
+        /// slab thickness in y and z, in left-state lattice rows (a multiple of 4)
         #[arg(long, default_value_t = 16)]
         ny: usize,
+        #[arg(long, value_enum, default_value = "closepacked")]
+        lattice: setup::Lattice,
         #[arg(long, default_value_t = 5.0 / 3.0)]
         gamma: f64,
         #[arg(long, default_value_t = 0.2)]
@@ -146,8 +148,8 @@ fn execute(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Setup { problem } => {
             let (out, force, made) = match problem {
-                Problem::Sod { out, nx, ny, gamma, t_end, dt_out, force } => {
-                    (out, force, setup::sod(nx, ny, gamma, t_end, dt_out)?)
+                Problem::Sod { out, nx, ny, lattice, gamma, t_end, dt_out, force } => {
+                    (out, force, setup::sod(nx, ny, lattice, gamma, t_end, dt_out)?)
                 }
                 Problem::Sedov { out, nx, gamma, t_end, dt_out, force } => {
                     (out, force, setup::sedov(nx, gamma, t_end, dt_out)?)

@@ -55,8 +55,72 @@ pub fn adiabatic_params(problem: &str, gamma: f64, domain: Domain, t_end: f64, d
     }
 }
 
-/// Appends a cubic lattice of spacing `dx` filling [lo, hi) (cell-centred), mass `m` each;
+/// Particle arrangement of a uniform region.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Lattice {
+    /// simple cubic, spacing Δx
+    Cubic,
+    /// hexagonal close packed (ABAB layers of triangular rows), nearest neighbours at Δx
+    Closepacked,
+}
+
+impl Lattice {
+    /// Spacing between rows (y) and layers (z) in units of Δx.
+    pub fn row_layer(self) -> (f64, f64) {
+        match self {
+            Lattice::Cubic => (1.0, 1.0),
+            Lattice::Closepacked => (0.75f64.sqrt(), (2.0f64 / 3.0).sqrt()),
+        }
+    }
+
+    /// Volume per particle in units of Δx³.
+    pub fn cell_volume(self) -> f64 {
+        let (r, l) = self.row_layer();
+        r * l
+    }
+}
+
+/// Appends a lattice of nearest-neighbour spacing `dx` filling [lo, hi), periodic over that
+/// region (so a region's extent must hold whole rows and layers), mass `m` each;
 /// `state(x)` gives each particle's velocity and u.
+pub fn fill_lattice(
+    p: &mut Particles,
+    kind: Lattice,
+    lo: [f64; 3],
+    hi: [f64; 3],
+    dx: f64,
+    m: f64,
+    state: impl Fn([f64; 3]) -> ([f64; 3], f64),
+) {
+    let (row, layer) = kind.row_layer();
+    let step = [dx, row * dx, layer * dx];
+    let n: [usize; 3] = std::array::from_fn(|d| ((hi[d] - lo[d]) / step[d]).round() as usize);
+    let len: [f64; 3] = std::array::from_fn(|d| hi[d] - lo[d]);
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                let (ox, oy) = match kind {
+                    Lattice::Cubic => (0.5, 0.5),
+                    Lattice::Closepacked => (
+                        0.25 + 0.5 * (j % 2) as f64 + 0.5 * (k % 2) as f64,
+                        0.25 + (k % 2) as f64 / 3.0,
+                    ),
+                };
+                let local = [
+                    (i as f64 + ox) * step[0],
+                    (j as f64 + oy) * step[1],
+                    (k as f64 + 0.5) * step[2],
+                ];
+                let x: [f64; 3] = std::array::from_fn(|d| lo[d] + local[d].rem_euclid(len[d]));
+                let (v, u) = state(x);
+                let id = p.len() as u64;
+                p.push(id, m, x, v, u, HFACT * dx * kind.cell_volume().cbrt());
+            }
+        }
+    }
+}
+
+/// Appends a cubic lattice of spacing `dx` filling [lo, hi) (cell-centred).
 pub fn cubic_lattice(
     p: &mut Particles,
     lo: [f64; 3],
@@ -65,49 +129,44 @@ pub fn cubic_lattice(
     m: f64,
     state: impl Fn([f64; 3]) -> ([f64; 3], f64),
 ) {
-    let n: [usize; 3] = std::array::from_fn(|d| ((hi[d] - lo[d]) / dx).round() as usize);
-    for k in 0..n[2] {
-        for j in 0..n[1] {
-            for i in 0..n[0] {
-                let x = [
-                    lo[0] + (i as f64 + 0.5) * dx,
-                    lo[1] + (j as f64 + 0.5) * dx,
-                    lo[2] + (k as f64 + 0.5) * dx,
-                ];
-                let (v, u) = state(x);
-                let id = p.len() as u64;
-                p.push(id, m, x, v, u, HFACT * dx);
-            }
-        }
-    }
+    fill_lattice(p, Lattice::Cubic, lo, hi, dx, m, state)
 }
 
 /// Sod shock tube (tests.md H1) as a thin periodic slab. Left state (ρ, P) = (1, 1) for
 /// −1 ≤ x < 0 and right (0.125, 0.1) for 0 ≤ x < 1 with equal masses (the right lattice
 /// is twice as coarse). The box is periodic, so a mirrored Riemann problem sits at x = ±1;
 /// its waves stay outside |x| < 0.6 until t = 0.2. `nx` counts particles per 0.5 in x on
-/// the left; the slab is `ny` left spacings thick in y and z.
-pub fn sod(nx: usize, ny: usize, gamma: f64, t_end: f64, dt_out: f64) -> Result<(Particles, RunParams)> {
+/// the left; the slab is `ny` left rows (and layers) thick in y and z.
+pub fn sod(
+    nx: usize,
+    ny: usize,
+    lattice: Lattice,
+    gamma: f64,
+    t_end: f64,
+    dt_out: f64,
+) -> Result<(Particles, RunParams)> {
     if nx < 8 || nx % 2 != 0 {
         return Err(Error::param("--nx", format!("need an even number ≥ 8, got {nx}")));
     }
-    if ny < 12 || ny % 2 != 0 {
-        return Err(Error::param("--ny", format!("need an even number ≥ 12, got {ny}")));
+    if ny < 12 || ny % 4 != 0 {
+        return Err(Error::param("--ny", format!("need a multiple of 4, ≥ 12, got {ny}")));
     }
     let dx = 0.5 / nx as f64;
-    let width = ny as f64 * dx;
+    let (row, layer) = lattice.row_layer();
+    let (wy, wz) = (ny as f64 * row * dx, ny as f64 * layer * dx);
     let domain = Domain {
         periodic: true,
-        min: [-1.0, -0.5 * width, -0.5 * width],
-        max: [1.0, 0.5 * width, 0.5 * width],
+        min: [-1.0, -0.5 * wy, -0.5 * wz],
+        max: [1.0, 0.5 * wy, 0.5 * wz],
     };
-    let m = dx.powi(3);
+    // ρ_left = 1
+    let m = lattice.cell_volume() * dx.powi(3);
     let mut p = Particles::with_capacity(4 * nx * ny * ny + nx * ny * ny / 2);
     let (lo, hi) = (domain.min, domain.max);
     let u_left = 1.0 / ((gamma - 1.0) * 1.0);
     let u_right = 0.1 / ((gamma - 1.0) * 0.125);
-    cubic_lattice(&mut p, lo, [0.0, hi[1], hi[2]], dx, m, |_| ([0.0; 3], u_left));
-    cubic_lattice(&mut p, [0.0, lo[1], lo[2]], hi, 2.0 * dx, m, |_| ([0.0; 3], u_right));
+    fill_lattice(&mut p, lattice, lo, [0.0, hi[1], hi[2]], dx, m, |_| ([0.0; 3], u_left));
+    fill_lattice(&mut p, lattice, [0.0, lo[1], lo[2]], hi, 2.0 * dx, m, |_| ([0.0; 3], u_right));
     let params = adiabatic_params("sod", gamma, domain, t_end, dt_out);
     Ok((p, params))
 }
