@@ -8,7 +8,7 @@ use crate::particles::Particles;
 use crate::tree::{box_gap2, wrap, Tree};
 use bumpalo::collections::Vec as BVec;
 use bumpalo::Bump;
-use lodestar_kernels::Simd;
+use lodestar_kernels::{Lane, Simd};
 
 /// Position given to padding lanes: every kernel of a real particle is zero there.
 const FAR: f64 = 1e30;
@@ -77,12 +77,15 @@ pub fn gather<'b>(
         Search::Radius(r) => r,
         Search::Mutual => 2.0 * g.hmax.max(hmax),
     };
+    let padded_of = |n: usize| n.div_ceil(Simd::WIDTH) * Simd::WIDTH;
     let mut idx = BVec::new_in(bump);
+    let mut pos: [BVec<'b, f64>; 3] = std::array::from_fn(|_| BVec::new_in(bump));
     let mut node = 0;
     while node < tree.nodes.len() {
         let n = &tree.nodes[node];
         let r = reach(n.hmax);
-        if box_gap2(gc, gh, n.centre(), n.half(), domain) >= r * r {
+        let nc = n.centre();
+        if box_gap2(gc, gh, nc, n.half(), domain) >= r * r {
             node = n.next;
             continue;
         }
@@ -90,33 +93,32 @@ pub fn gather<'b>(
             node += 1;
             continue;
         }
+        // one periodic image for the whole leaf: leaves are small against the box
+        let shift: [f64; 3] =
+            std::array::from_fn(|d| wrap(nc[d] - gc[d], size[d], domain.periodic) - (nc[d] - gc[d]));
         for j in n.start..n.end {
-            let rj = reach(parts.h[j]);
+            let rel: [f64; 3] = std::array::from_fn(|d| parts.pos[d][j] + shift[d] - gc[d]);
             let mut gap2 = 0.0;
             for d in 0..3 {
-                let sep =
-                    wrap(parts.pos[d][j] - gc[d], size[d], domain.periodic).abs() - gh[d];
+                let sep = rel[d].abs() - gh[d];
                 if sep > 0.0 {
                     gap2 += sep * sep;
                 }
             }
+            let rj = reach(parts.h[j]);
             if gap2 < rj * rj {
                 idx.push(j);
+                for d in 0..3 {
+                    pos[d].push(rel[d]);
+                }
             }
         }
         node = n.next;
     }
-    let padded = idx.len().div_ceil(<Simd as lodestar_kernels::Lane>::WIDTH)
-        * <Simd as lodestar_kernels::Lane>::WIDTH;
-    let pos = std::array::from_fn(|d| {
-        let mut v = BVec::with_capacity_in(padded, bump);
-        v.extend(
-            idx.iter()
-                .map(|&j| wrap(parts.pos[d][j] - gc[d], size[d], domain.periodic)),
-        );
-        v.resize(padded, FAR);
-        v
-    });
+    let padded = padded_of(idx.len());
+    for p in &mut pos {
+        p.resize(padded, FAR);
+    }
     Candidates {
         idx,
         pos,

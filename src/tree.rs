@@ -1,4 +1,4 @@
-//! An octree over the Morton order: every node owns a contiguous index range of the sorted
+//! A binary radix tree over the Morton order: every node owns a contiguous index range of the sorted
 //! particles. Nodes are stored in depth-first order with a skip pointer (`next`), so walks
 //! need no stack. Leaves are the particle groups of the pair loops. Boxes are tight around
 //! the particles and are refreshed (with h_max) after particles move, without a rebuild.
@@ -55,15 +55,17 @@ impl Tree {
             leaves: Vec::new(),
         };
         if !keys.is_empty() {
-            tree.split(keys, 0, keys.len(), 0);
+            tree.split(keys, 0, keys.len());
         }
         tree.refresh(parts);
         tree
     }
 
-    fn split(&mut self, keys: &[u64], start: usize, end: usize, level: u32) {
+    /// Binary radix split: a node's range is cut where the highest differing key bit
+    /// flips, so every node is a compact piece of the Z-curve.
+    fn split(&mut self, keys: &[u64], start: usize, end: usize) {
         let me = self.nodes.len();
-        let leaf = end - start <= LEAF_SIZE || level == crate::morton::BITS;
+        let leaf = end - start <= LEAF_SIZE;
         self.nodes.push(Node {
             start,
             end,
@@ -76,15 +78,15 @@ impl Tree {
         if leaf {
             self.leaves.push(me);
         } else {
-            let shift = 3 * (crate::morton::BITS - 1 - level);
-            let mut s = start;
-            for digit in 0..8u64 {
-                let e = s + keys[s..end].partition_point(|&k| (k >> shift) & 7 <= digit);
-                if e > s {
-                    self.split(keys, s, e, level + 1);
-                }
-                s = e;
-            }
+            let diff = keys[start] ^ keys[end - 1];
+            let mid = if diff == 0 {
+                start + (end - start) / 2
+            } else {
+                let bit = 63 - diff.leading_zeros();
+                start + keys[start..end].partition_point(|&k| (k >> bit) & 1 == 0)
+            };
+            self.split(keys, start, mid);
+            self.split(keys, mid, end);
         }
         self.nodes[me].next = self.nodes.len();
     }
