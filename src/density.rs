@@ -147,17 +147,20 @@ fn solve_group<L: Lane>(
             if s.done.is_some() {
                 continue;
             }
-            let xa = cands.relative(parts, domain, i);
+            let xa_rel = cands.relative(parts, domain, i);
             let va = [parts.vel[0][i], parts.vel[1][i], parts.vel[2][i]];
             let sums_at = |h: f64| {
                 let h_inv = L::splat(1.0 / h);
-                let xa = xa.map(L::splat);
+                let xa = xa_rel.map(L::splat);
                 let va = va.map(L::splat);
                 let mut acc = DensitySums::<L>::default();
-                for c in (0..cands.padded_len()).step_by(L::WIDTH) {
-                    let d = std::array::from_fn(|k| xa[k] - L::load(&cands.pos[k], c));
-                    let dv = std::array::from_fn(|k| va[k] - L::load(&vel[k], c));
-                    acc.add(d, dv, L::load(&mass, c), h_inv);
+                let reach2 = 4.0 * h * h;
+                for chunk in cands.chunks.iter().filter(|c| c.gap2(xa_rel) < reach2) {
+                    for c in (chunk.start..chunk.end).step_by(L::WIDTH) {
+                        let d = std::array::from_fn(|k| xa[k] - L::load(&cands.pos[k], c));
+                        let dv = std::array::from_fn(|k| va[k] - L::load(&vel[k], c));
+                        acc.add(d, dv, L::load(&mass, c), h_inv);
+                    }
                 }
                 acc.finish(h)
             };

@@ -140,7 +140,8 @@ fn force_group<L: Lane>(
     let u = cands.field(bump, &parts.u, 0.0);
     let out = (node.start..node.end)
         .map(|i| {
-            let xa = cands.relative(parts, domain, i).map(L::splat);
+            let xa_rel = cands.relative(parts, domain, i);
+            let xa = xa_rel.map(L::splat);
             let a_side = HydroSide {
                 v: std::array::from_fn(|d| L::splat(parts.vel[d][i])),
                 h_inv: L::splat(th.h_inv[i]),
@@ -153,7 +154,13 @@ fn force_group<L: Lane>(
                 u: L::splat(parts.u[i]),
             };
             let mut acc = HydroAcc::<L>::default();
-            for c in (0..cands.padded_len()).step_by(L::WIDTH) {
+            let h_a = parts.h[i];
+            let batches = cands
+                .chunks
+                .iter()
+                .filter(|ch| ch.gap2(xa_rel) < 4.0 * h_a.max(ch.hmax).powi(2))
+                .flat_map(|ch| (ch.start..ch.end).step_by(L::WIDTH));
+            for c in batches {
                 let d = std::array::from_fn(|k| xa[k] - L::load(&cands.pos[k], c));
                 let b_side = HydroSide {
                     v: std::array::from_fn(|k| L::load(&vel[k], c)),

@@ -22,23 +22,55 @@ pub enum Search {
     Mutual,
 }
 
+/// A run of candidates from one source leaf, padded to whole SIMD batches, with its box
+/// (relative to the group centre) so a loop can skip it for particles it cannot reach.
+#[derive(Clone, Copy, Debug)]
+pub struct Chunk {
+    /// range in the padded cache
+    pub start: usize,
+    pub end: usize,
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    pub hmax: f64,
+}
+
+impl Chunk {
+    /// Squared distance from point `x` (relative to the group centre) to the chunk's box.
+    #[inline]
+    pub fn gap2(&self, x: [f64; 3]) -> f64 {
+        let mut g2 = 0.0;
+        for d in 0..3 {
+            let sep = (self.lo[d] - x[d]).max(x[d] - self.hi[d]);
+            if sep > 0.0 {
+                g2 += sep * sep;
+            }
+        }
+        g2
+    }
+}
+
 pub struct Candidates<'b> {
-    /// particle indices of the candidates (padding excluded)
+    /// particle index of every cache slot (padding slots repeat the last real index)
     pub idx: BVec<'b, usize>,
     /// positions relative to the group centre (nearest image), padded
     pub pos: [BVec<'b, f64>; 3],
+    /// whether a slot holds a real particle
+    real: BVec<'b, bool>,
+    pub chunks: BVec<'b, Chunk>,
     /// the group's centre
     pub centre: [f64; 3],
+    /// real candidates (without padding)
+    count: usize,
 }
 
 impl<'b> Candidates<'b> {
     /// Real candidates (without padding).
     pub fn len(&self) -> usize {
-        self.idx.len()
+        self.count
     }
 
     pub fn is_empty(&self) -> bool {
-        self.idx.is_empty()
+        self.count == 0
     }
 
     /// Padded length, a whole number of SIMD batches.
@@ -46,12 +78,19 @@ impl<'b> Candidates<'b> {
         self.pos[0].len()
     }
 
-    /// Gathers one per-particle field into the cache, padding with `pad`.
-    pub fn field(&self, bump: &'b Bump, src: &[f64], pad: f64) -> BVec<'b, f64> {
-        let mut out = BVec::with_capacity_in(self.padded_len(), bump);
-        out.extend(self.idx.iter().map(|&j| src[j]));
-        out.resize(self.padded_len(), pad);
-        out
+    /// Gathers one per-particle field into the cache, `pad` in the padding slots.
+    pub fn field(&self, bump: &'b Bump, src: &[f64], pad: f64) -> &'b [f64] {
+        let (idx, real) = (&self.idx[..], &self.real[..]);
+        bump.alloc_slice_fill_with(idx.len(), |k| if real[k] { src[idx[k]] } else { pad })
+    }
+
+    /// Real candidate indices.
+    pub fn indices(&self) -> impl Iterator<Item = usize> + '_ {
+        self.idx
+            .iter()
+            .zip(self.real.iter())
+            .filter(|(_, &r)| r)
+            .map(|(&j, _)| j)
     }
 
     /// Position of particle `i` relative to the group centre (nearest image).
@@ -77,9 +116,14 @@ pub fn gather<'b>(
         Search::Radius(r) => r,
         Search::Mutual => 2.0 * g.hmax.max(hmax),
     };
-    let padded_of = |n: usize| n.div_ceil(Simd::WIDTH) * Simd::WIDTH;
-    let mut idx = BVec::new_in(bump);
-    let mut pos: [BVec<'b, f64>; 3] = std::array::from_fn(|_| BVec::new_in(bump));
+    let mut c = Candidates {
+        idx: BVec::new_in(bump),
+        pos: std::array::from_fn(|_| BVec::new_in(bump)),
+        real: BVec::new_in(bump),
+        chunks: BVec::new_in(bump),
+        centre: gc,
+        count: 0,
+    };
     let mut node = 0;
     while node < tree.nodes.len() {
         let n = &tree.nodes[node];
@@ -96,6 +140,13 @@ pub fn gather<'b>(
         // one periodic image for the whole leaf: leaves are small against the box
         let shift: [f64; 3] =
             std::array::from_fn(|d| wrap(nc[d] - gc[d], size[d], domain.periodic) - (nc[d] - gc[d]));
+        let mut chunk = Chunk {
+            start: c.idx.len(),
+            end: 0,
+            lo: [f64::INFINITY; 3],
+            hi: [f64::NEG_INFINITY; 3],
+            hmax: 0.0,
+        };
         for j in n.start..n.end {
             let rel: [f64; 3] = std::array::from_fn(|d| parts.pos[d][j] + shift[d] - gc[d]);
             let mut gap2 = 0.0;
@@ -107,21 +158,31 @@ pub fn gather<'b>(
             }
             let rj = reach(parts.h[j]);
             if gap2 < rj * rj {
-                idx.push(j);
+                c.idx.push(j);
+                c.real.push(true);
                 for d in 0..3 {
-                    pos[d].push(rel[d]);
+                    c.pos[d].push(rel[d]);
+                    chunk.lo[d] = chunk.lo[d].min(rel[d]);
+                    chunk.hi[d] = chunk.hi[d].max(rel[d]);
+                }
+                chunk.hmax = chunk.hmax.max(parts.h[j]);
+            }
+        }
+        let kept = c.idx.len() - chunk.start;
+        if kept > 0 {
+            c.count += kept;
+            let last = *c.idx.last().expect("kept > 0");
+            while (c.idx.len() - chunk.start) % Simd::WIDTH != 0 {
+                c.idx.push(last);
+                c.real.push(false);
+                for d in 0..3 {
+                    c.pos[d].push(FAR);
                 }
             }
+            chunk.end = c.idx.len();
+            c.chunks.push(chunk);
         }
         node = n.next;
     }
-    let padded = padded_of(idx.len());
-    for p in &mut pos {
-        p.resize(padded, FAR);
-    }
-    Candidates {
-        idx,
-        pos,
-        centre: gc,
-    }
+    c
 }

@@ -34,8 +34,8 @@ fn check_against_brute_force(sim: &mut Simulation) {
         let mutual = gather(&bump, &tree, p, &d, g, Search::Mutual);
         let hmax = (node.start..node.end).map(|i| p.h[i]).fold(0.0, f64::max);
         let radial = gather(&bump, &tree, p, &d, g, Search::Radius(2.0 * hmax));
-        let mut m: Vec<usize> = mutual.idx.iter().cloned().collect();
-        let mut r: Vec<usize> = radial.idx.iter().cloned().collect();
+        let mut m: Vec<usize> = mutual.indices().collect();
+        let mut r: Vec<usize> = radial.indices().collect();
         m.sort_unstable();
         r.sort_unstable();
         for a in node.start..node.end {

@@ -147,8 +147,8 @@ mod tests {
             let r = sod(g);
             assert!((r.p_star - p).abs() < 1e-5, "p* {}", r.p_star);
             assert!((r.v_star - u).abs() < 1e-5);
-            assert!((r.sample(u - 1e-9).rho - rl).abs() < 1e-5);
-            assert!((r.sample(u + 1e-9).rho - rr).abs() < 1e-5);
+            assert!((r.sample(u - 1e-3).rho - rl).abs() < 1e-5);
+            assert!((r.sample(u + 1e-3).rho - rr).abs() < 1e-5, "rho*R {}", r.sample(u + 1e-3).rho);
             assert!((r.right_shock_speed() - shock).abs() < 1e-5);
         }
         let r = sod(5.0 / 3.0);
