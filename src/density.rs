@@ -10,7 +10,7 @@ use crate::particles::Particles;
 use crate::tree::Tree;
 use bumpalo::Bump;
 use lodestar_kernels::hydro::{DensityResult, DensitySums};
-use lodestar_kernels::Lane;
+use lodestar_kernels::{min_image, Lane};
 use rayon::prelude::*;
 
 /// Newton steps before the iteration falls back to bisection.
@@ -129,17 +129,16 @@ fn solve_group<L: Lane>(
             .fold(0.0f64, f64::max);
         let radius = 2.0 * h_need * REACH_MARGIN;
         if domain.periodic {
-            // nearest images are taken about the group centre: exact while a group's
-            // half-width plus the kernel support stays inside half the box
-            let half = node.half();
-            if (0..3).any(|d| 2.0 * h_need + half[d] >= half_box[d]) {
+            // minimum image is exact while the kernel support 2h fits in half the box
+            if (0..3).any(|d| 2.0 * h_need >= half_box[d]) {
                 return Err(Error::Physics(format!(
-                    "smoothing length {h_need:.4e} too large for the periodic box {:?}: add particles or enlarge the box",
+                    "smoothing length {h_need:.4e} too large for the periodic box {:?} (2h must stay below half of each side): add particles or enlarge the box",
                     domain.size()
                 )));
             }
         }
         let cands = gather(bump, tree, parts, domain, group, Search::Radius(radius));
+        let periods = cands.periods(domain, node.half(), radius);
         let mass = cands.field(bump, &parts.mass, 0.0);
         let vel: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.vel[d], 0.0));
         let mut all_done = true;
@@ -157,7 +156,9 @@ fn solve_group<L: Lane>(
                 let reach2 = 4.0 * h * h;
                 for chunk in cands.chunks.iter().filter(|c| c.gap2(xa_rel) < reach2) {
                     for c in (chunk.start..chunk.end).step_by(L::WIDTH) {
-                        let d = std::array::from_fn(|k| xa[k] - L::load(&cands.pos[k], c));
+                        let d = std::array::from_fn(|k| {
+                            min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
+                        });
                         let dv = std::array::from_fn(|k| va[k] - L::load(&vel[k], c));
                         acc.add(d, dv, L::load(&mass, c), h_inv);
                     }

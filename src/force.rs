@@ -10,7 +10,7 @@ use crate::particles::Particles;
 use crate::tree::Tree;
 use bumpalo::Bump;
 use lodestar_kernels::hydro::{hydro_pair, Dissipation, HydroAcc, HydroSide, PairKernel};
-use lodestar_kernels::Lane;
+use lodestar_kernels::{min_image, Lane};
 use rayon::prelude::*;
 
 /// Per-particle equation-of-state values every pair needs, computed once per evaluation.
@@ -128,6 +128,7 @@ fn force_group<L: Lane>(
 ) -> (Vec<([f64; 3], f64)>, u64) {
     let node = &tree.nodes[group];
     let cands = gather(bump, tree, parts, domain, group, Search::Mutual);
+    let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
     let mass = cands.field(bump, &parts.mass, 0.0);
     let vel: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.vel[d], 0.0));
     let h_inv = cands.field(bump, &th.h_inv, 1.0);
@@ -161,7 +162,9 @@ fn force_group<L: Lane>(
                 .filter(|ch| ch.gap2(xa_rel) < 4.0 * h_a.max(ch.hmax).powi(2))
                 .flat_map(|ch| (ch.start..ch.end).step_by(L::WIDTH));
             for c in batches {
-                let d = std::array::from_fn(|k| xa[k] - L::load(&cands.pos[k], c));
+                let d = std::array::from_fn(|k| {
+                    min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
+                });
                 let b_side = HydroSide {
                     v: std::array::from_fn(|k| L::load(&vel[k], c)),
                     h_inv: L::load(&h_inv, c),

@@ -151,8 +151,12 @@ pub fn courant(p: &Particles, prm: &RunParams, i: usize) -> f64 {
     }
 }
 
-/// The first step, before any error estimate exists: the Courant and force criteria at y0,
-/// capped by `integrator.dt_initial` when set and by `dt_max`.
+/// Fraction of the Courant and force criteria taken for the first step, which has no error
+/// estimate yet; error control then doubles it step by step.
+const FIRST_STEP_FRACTION: f64 = 1.0 / 16.0;
+
+/// The first step, before any error estimate exists: a fraction of the Courant and force
+/// criteria at y0, capped by `integrator.dt_initial` when set and by `dt_max`.
 pub fn initial_step(p: &Particles, prm: &RunParams) -> f64 {
     let ip = prm.integrator;
     let dt = (0..p.len())
@@ -166,7 +170,8 @@ pub fn initial_step(p: &Particles, prm: &RunParams) -> f64 {
             };
             dt_force.min(courant(p, prm, i))
         })
-        .reduce(|| f64::INFINITY, f64::min);
+        .reduce(|| f64::INFINITY, f64::min)
+        * FIRST_STEP_FRACTION;
     let dt = if ip.dt_initial > 0.0 {
         dt.min(ip.dt_initial)
     } else {

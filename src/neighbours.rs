@@ -93,6 +93,23 @@ impl<'b> Candidates<'b> {
             .map(|(&j, _)| j)
     }
 
+    /// Per-axis (L, 1/L) for [`lodestar_kernels::min_image`] in the pair loops, for the axes
+    /// where it is needed: periodic ones along which the group's half-width plus the pair
+    /// reach `reach` could exceed half the box (elsewhere the images taken about the group
+    /// centre are already the nearest ones).
+    pub fn periods(&self, domain: &Domain, group_half: [f64; 3], reach: f64) -> [Option<(f64, f64)>; 3] {
+        let size = domain.size();
+        std::array::from_fn(|d| {
+            (domain.periodic && group_half[d] + reach >= 0.5 * size[d])
+                .then(|| (size[d], 1.0 / size[d]))
+        })
+    }
+
+    /// Largest smoothing length among the candidates.
+    pub fn hmax(&self) -> f64 {
+        self.chunks.iter().map(|c| c.hmax).fold(0.0, f64::max)
+    }
+
     /// Position of particle `i` relative to the group centre (nearest image).
     pub fn relative(&self, parts: &Particles, domain: &Domain, i: usize) -> [f64; 3] {
         let size = domain.size();
@@ -137,9 +154,6 @@ pub fn gather<'b>(
             node += 1;
             continue;
         }
-        // one periodic image for the whole leaf: leaves are small against the box
-        let shift: [f64; 3] =
-            std::array::from_fn(|d| wrap(nc[d] - gc[d], size[d], domain.periodic) - (nc[d] - gc[d]));
         let mut chunk = Chunk {
             start: c.idx.len(),
             end: 0,
@@ -148,7 +162,10 @@ pub fn gather<'b>(
             hmax: 0.0,
         };
         for j in n.start..n.end {
-            let rel: [f64; 3] = std::array::from_fn(|d| parts.pos[d][j] + shift[d] - gc[d]);
+            // the image nearest the group centre: exact for the box test below; the pair
+            // loops take the minimum image of every pair again
+            let rel: [f64; 3] =
+                std::array::from_fn(|d| wrap(parts.pos[d][j] - gc[d], size[d], domain.periodic));
             let mut gap2 = 0.0;
             for d in 0..3 {
                 let sep = rel[d].abs() - gh[d];

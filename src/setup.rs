@@ -194,7 +194,9 @@ pub fn sedov(nx: usize, gamma: f64, t_end: f64, dt_out: f64) -> Result<(Particle
     for (i, w) in weights.iter().enumerate() {
         p.u[i] = u_floor + w / (wsum * m);
     }
-    let params = adiabatic_params("sedov", gamma, domain, t_end, dt_out);
+    let mut params = adiabatic_params("sedov", gamma, domain, t_end, dt_out);
+    // the absolute RKF tolerance is set for u ~ 1; the blast starts with u ~ 10³
+    params.integrator.tol = 1e-3;
     Ok((p, params))
 }
 

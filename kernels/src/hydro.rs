@@ -65,7 +65,8 @@ impl<L: Lane> DensitySums<L> {
         self.curlv[0] += mdf_r * (dv[1] * d[2] - dv[2] * d[1]);
         self.curlv[1] += mdf_r * (dv[2] * d[0] - dv[0] * d[2]);
         self.curlv[2] += mdf_r * (dv[0] * d[1] - dv[1] * d[0]);
-        self.count += L::count(q.lt(L::splat(2.0)));
+        // padding lanes carry no mass
+        self.count += L::count(L::and(q.lt(L::splat(2.0)), mb.gt(L::splat(0.0))));
     }
 
     /// Reduces the lanes and applies the kernel normalisation for smoothing length h.

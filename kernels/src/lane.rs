@@ -33,6 +33,8 @@ pub trait Lane:
     /// `mask ? if_true : if_false`, lane by lane.
     fn select(mask: Self::Mask, if_true: Self, if_false: Self) -> Self;
     fn sqrt(self) -> Self;
+    /// Nearest integer, halves away from zero.
+    fn round(self) -> Self;
     fn abs(self) -> Self;
     fn max(self, other: Self) -> Self;
     fn min(self, other: Self) -> Self;
@@ -83,6 +85,10 @@ impl Lane for f64 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn round(self) -> Self {
+        f64::round(self)
     }
     #[inline(always)]
     fn abs(self) -> Self {
@@ -148,6 +154,10 @@ impl Lane for f64x8 {
         f64x8::sqrt(self)
     }
     #[inline(always)]
+    fn round(self) -> Self {
+        f64x8::round(self)
+    }
+    #[inline(always)]
     fn abs(self) -> Self {
         f64x8::abs(self)
     }
@@ -176,3 +186,13 @@ impl Lane for f64x8 {
 
 /// The SIMD batch type used by the production loops.
 pub type Simd = f64x8;
+
+/// Minimum-image separation: `d − L round(d/L)` along one periodic axis (`inv_size` = 1/L);
+/// `None` for an open axis.
+#[inline(always)]
+pub fn min_image<L: Lane>(d: L, period: Option<(f64, f64)>) -> L {
+    match period {
+        Some((size, inv_size)) => d - L::splat(size) * (d * L::splat(inv_size)).round(),
+        None => d,
+    }
+}

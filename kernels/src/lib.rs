@@ -7,4 +7,4 @@ pub mod cubic;
 pub mod hydro;
 pub mod lane;
 
-pub use lane::{Lane, Simd};
+pub use lane::{min_image, Lane, Simd};
