@@ -1,0 +1,105 @@
+//! Bad input gets a one-line error naming the problem and a non-zero exit: never a panic,
+//! never a half-written or overwritten file.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn lodestar(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lodestar"))
+        .args(args)
+        .env("RAYON_NUM_THREADS", "2")
+        .output()
+        .expect("binary runs")
+}
+
+/// Asserts failure with one line of stderr containing every `needle`.
+fn fails_with(out: &Output, needles: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "unexpected success: {err}");
+    assert!(!err.contains("panicked") && !err.contains("RUST_BACKTRACE"), "panic: {err}");
+    assert_eq!(err.trim().lines().count(), 1, "not one line: {err}");
+    for n in needles {
+        assert!(err.contains(n), "`{n}` not in: {err}");
+    }
+}
+
+fn setup_sod(dir: &Path) {
+    let out = lodestar(&["setup", "sod", "--nx", "32", "--ny", "12", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+fn with_param(dir: &Path, edit: impl Fn(&str) -> String) -> String {
+    let path = dir.join("run.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, edit(&text)).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+#[test]
+fn malformed_parameter_files_are_rejected_with_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    setup_sod(dir.path());
+    let original = std::fs::read_to_string(dir.path().join("run.toml")).unwrap();
+    let cases: [(&dyn Fn(&str) -> String, &[&str]); 5] = [
+        (&|t: &str| t.replace("[density]", "[density]\nhfactor = 1.2"), &["unknown field", "hfactor"]),
+        (&|t: &str| t.replace("hfact = 1.2", "hfact = \"big\""), &["invalid type", "line"]),
+        (&|t: &str| t.replace("hfact = 1.2", "hfact = 5.0"), &["density.hfact"]),
+        (&|t: &str| t.replace("t_end = 0.2", "t_end = -1.0"), &["run.t_end"]),
+        (&|t: &str| t.replace("kind = \"adiabatic\"", "kind = \"polytropic\""), &["unknown variant", "polytropic"]),
+    ];
+    for (edit, needles) in cases {
+        let toml = with_param(dir.path(), |t| edit(t));
+        fails_with(&lodestar(&["run", &toml]), needles);
+        std::fs::write(dir.path().join("run.toml"), &original).unwrap();
+    }
+    // nothing was written by the failed runs
+    assert!(!dir.path().join("snap_00001.h5").exists());
+}
+
+#[test]
+fn missing_and_truncated_snapshots_are_rejected() {
+    let dir = tempfile::tempdir().unwrap();
+    fails_with(&lodestar(&["info", "no/such/snap_00000.h5"]), &["no such file"]);
+    setup_sod(dir.path());
+    let snap = dir.path().join("snap_00000.h5");
+    let bytes = std::fs::read(&snap).unwrap();
+    std::fs::write(&snap, &bytes[..bytes.len() / 3]).unwrap();
+    fails_with(&lodestar(&["info", snap.to_str().unwrap()]), &["snap_00000.h5"]);
+    let toml = dir.path().join("run.toml");
+    fails_with(&lodestar(&["run", toml.to_str().unwrap()]), &["snap_00000.h5"]);
+    // the truncated file is left as it was
+    assert_eq!(std::fs::read(&snap).unwrap().len(), bytes.len() / 3);
+    // an empty directory has nothing to run
+    let empty = tempfile::tempdir().unwrap();
+    std::fs::write(empty.path().join("run.toml"), std::fs::read(&toml).unwrap()).unwrap();
+    fails_with(
+        &lodestar(&["run", empty.path().join("run.toml").to_str().unwrap()]),
+        &["no snapshot"],
+    );
+}
+
+#[test]
+fn existing_runs_are_never_overwritten() {
+    let dir = tempfile::tempdir().unwrap();
+    setup_sod(dir.path());
+    let d = dir.path().to_str().unwrap();
+    let before = std::fs::read(dir.path().join("snap_00000.h5")).unwrap();
+    fails_with(&lodestar(&["setup", "sod", "--out", d]), &["already holds a run"]);
+    assert_eq!(std::fs::read(dir.path().join("snap_00000.h5")).unwrap(), before);
+    // a later snapshot means a started run: plain `run` refuses, --resume is the way on
+    std::fs::copy(dir.path().join("snap_00000.h5"), dir.path().join("snap_00001.h5")).unwrap();
+    let toml = dir.path().join("run.toml");
+    fails_with(&lodestar(&["run", toml.to_str().unwrap()]), &["--resume"]);
+}
+
+#[test]
+fn bad_command_lines_are_rejected() {
+    let out = lodestar(&["setup", "sod", "--nx", "many", "--out", "x"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--nx"));
+    fails_with(&lodestar(&["setup", "sod", "--nx", "7", "--out", "x"]), &["--nx"]);
+    fails_with(&lodestar(&["bench", "--physics", "gravity", "--n", "1000"]), &["--physics"]);
+    fails_with(&lodestar(&["run", "/nonexistent/run.toml"]), &["run.toml"]);
+    let out = lodestar(&["frobnicate"]);
+    assert_eq!(out.status.code(), Some(2));
+}

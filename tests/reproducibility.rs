@@ -1,0 +1,68 @@
+//! Results do not depend on the thread count, and a resumed run equals an uninterrupted one
+//! bit for bit (issue: parallelism and determinism; files).
+
+use lodestar::params::RunParams;
+use lodestar::setup::{self, Lattice};
+use lodestar::snapshot::{self, list_snapshots};
+use lodestar::simulation;
+use std::path::Path;
+
+fn small_sod(dir: &Path, t_end: f64) {
+    let (parts, params) = setup::sod(32, 12, Lattice::Closepacked, 5.0 / 3.0, t_end, 0.02).unwrap();
+    setup::write_setup(dir, parts, params, false).unwrap();
+}
+
+fn run_with_threads(dir: &Path, threads: usize, resume: bool) {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(|| simulation::run(&dir.join("run.toml"), resume, false))
+        .unwrap();
+}
+
+fn assert_same_run(a: &Path, b: &Path) {
+    let sa = list_snapshots(a).unwrap();
+    let sb = list_snapshots(b).unwrap();
+    assert_eq!(sa.len(), sb.len());
+    assert!(sa.len() >= 3);
+    for ((ia, pa), (ib, pb)) in sa.iter().zip(&sb) {
+        assert_eq!(ia, ib);
+        let (x, y) = (snapshot::read(pa).unwrap(), snapshot::read(pb).unwrap());
+        assert_eq!(x.state, y.state, "integrator state of snapshot {ia}");
+        assert!(x.parts == y.parts, "particle data of snapshot {ia} differs");
+    }
+    let ev = |d: &Path| std::fs::read_to_string(d.join("evolution.ev")).unwrap();
+    assert_eq!(ev(a), ev(b), "evolution logs differ");
+}
+
+#[test]
+fn one_and_two_threads_give_identical_snapshots() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    small_sod(a.path(), 0.04);
+    small_sod(b.path(), 0.04);
+    run_with_threads(a.path(), 1, false);
+    run_with_threads(b.path(), 2, false);
+    assert_same_run(a.path(), b.path());
+}
+
+#[test]
+fn resumed_run_equals_uninterrupted_run() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    small_sod(a.path(), 0.04);
+    run_with_threads(a.path(), 2, false);
+    // the interrupted run: stops at the first output, with a half-written snapshot left over
+    small_sod(b.path(), 0.04);
+    let toml = b.path().join("run.toml");
+    let mut params = RunParams::load(&toml).unwrap();
+    params.run.t_end = 0.02;
+    std::fs::write(&toml, params.to_toml()).unwrap();
+    run_with_threads(b.path(), 2, false);
+    std::fs::write(b.path().join("snap_00002.h5.tmp"), b"crashed while writing").unwrap();
+    params.run.t_end = 0.04;
+    std::fs::write(&toml, params.to_toml()).unwrap();
+    run_with_threads(b.path(), 2, true);
+    // the leftover was replaced by the complete snapshot of the same index
+    assert!(!b.path().join("snap_00002.h5.tmp").exists());
+    assert_same_run(a.path(), b.path());
+}
