@@ -123,7 +123,10 @@ impl BenchReport {
         s += &line("simd", &self.simd);
         if let Some(sc) = &self.scalar {
             s += &line("scalar", sc);
-            s += &format!("  SIMD / scalar speed-up: {:.2}x\n", sc.total() / self.simd.total());
+            s += &format!(
+                "  SIMD / scalar speed-up: {:.2}x\n",
+                sc.total() / self.simd.total()
+            );
         }
         s += &format!(
             "  tree build {:.4} s; mean neighbours {:.1}; {} bytes of particle state per particle\n",
@@ -132,8 +135,14 @@ impl BenchReport {
         let r = rate(&self.simd);
         s += &format!("updates_per_s: {r:.6e}\n");
         s += &format!("updates_per_cpu_s: {:.6e}\n", r / self.threads as f64);
-        s += &format!("pairs_per_s: {:.6e}\n", self.simd.pairs as f64 / self.simd.force_s);
-        s += &format!("density_s: {:.6e}\nforce_s: {:.6e}\ntree_s: {:.6e}\n", self.simd.density_s, self.simd.force_s, self.tree_s);
+        s += &format!(
+            "pairs_per_s: {:.6e}\n",
+            self.simd.pairs as f64 / self.simd.force_s
+        );
+        s += &format!(
+            "density_s: {:.6e}\nforce_s: {:.6e}\ntree_s: {:.6e}\n",
+            self.simd.density_s, self.simd.force_s, self.tree_s
+        );
         if let Some(sc) = &self.scalar {
             s += &format!("scalar_updates_per_s: {:.6e}\n", self.n as f64 / sc.total());
             s += &format!("simd_speedup: {:.4}\n", sc.total() / self.simd.total());

@@ -159,8 +159,8 @@ fn solve_group<L: Lane>(
                         let d = std::array::from_fn(|k| {
                             min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
                         });
-                        let dv = std::array::from_fn(|k| va[k] - L::load(&vel[k], c));
-                        acc.add(d, dv, L::load(&mass, c), h_inv);
+                        let dv = std::array::from_fn(|k| va[k] - L::load(vel[k], c));
+                        acc.add(d, dv, L::load(mass, c), h_inv);
                     }
                 }
                 acc.finish(h)

@@ -39,8 +39,8 @@ pub fn totals(p: &Particles) -> Totals {
         let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
         t.ekin += 0.5 * m * v2;
         t.etherm += m * p.u[i];
-        for d in 0..3 {
-            t.momentum[d] += m * v[d];
+        for (p, v) in t.momentum.iter_mut().zip(v) {
+            *p += m * v;
         }
         t.angular_momentum[0] += m * (x[1] * v[2] - x[2] * v[1]);
         t.angular_momentum[1] += m * (x[2] * v[0] - x[0] * v[2]);

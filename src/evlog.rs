@@ -101,7 +101,9 @@ impl EvLog {
                 .split_whitespace()
                 .next()
                 .and_then(|s| s.parse().ok())
-                .ok_or_else(|| Error::Usage(format!("{}: malformed row {line:?}", path.display())))?;
+                .ok_or_else(|| {
+                    Error::Usage(format!("{}: malformed row {line:?}", path.display()))
+                })?;
             if t <= time * (1.0 + 1e-12) {
                 kept.push_str(line);
                 kept.push('\n');

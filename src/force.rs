@@ -23,38 +23,22 @@ struct Thermo {
 }
 
 fn thermo(parts: &Particles, prm: &RunParams) -> Thermo {
-    let (pc, rest): (Vec<(f64, f64)>, Vec<(f64, f64, f64)>) = (0..parts.len())
-        .into_par_iter()
-        .map(|i| {
-            let (p, c) = pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i]);
-            let omega_inv = 1.0 / parts.omega[i];
-            (
-                (p, c),
-                (
-                    p * omega_inv / (parts.rho[i] * parts.rho[i]),
-                    omega_inv,
-                    1.0 / parts.h[i],
-                ),
-            )
-        })
-        .unzip();
-    let (pressure, c_sound) = pc.into_iter().unzip();
-    let mut p_term = Vec::with_capacity(rest.len());
-    let mut omega_inv = Vec::with_capacity(rest.len());
-    let mut h_inv = Vec::with_capacity(rest.len());
-    for (a, b, c) in rest {
-        p_term.push(a);
-        omega_inv.push(b);
-        h_inv.push(c);
-    }
+    let per_particle = |g: &(dyn Fn(usize) -> f64 + Sync)| -> Vec<f64> {
+        (0..parts.len()).into_par_iter().map(g).collect()
+    };
+    let eos = |i: usize| pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i]);
+    let pressure = per_particle(&|i| eos(i).0);
     Thermo {
+        c_sound: per_particle(&|i| eos(i).1),
+        p_term: per_particle(&|i| pressure[i] / (parts.omega[i] * parts.rho[i] * parts.rho[i])),
+        omega_inv: per_particle(&|i| 1.0 / parts.omega[i]),
+        h_inv: per_particle(&|i| 1.0 / parts.h[i]),
         pressure,
-        c_sound,
-        p_term,
-        omega_inv,
-        h_inv,
     }
 }
+
+/// Force-pass results of one particle: dv/dt and du/dt.
+type ForceOut = ([f64; 3], f64);
 
 /// Counts of one force pass.
 #[derive(Clone, Copy, Debug, Default)]
@@ -79,7 +63,7 @@ pub fn compute_forces<L: Lane>(
         },
         conductivity_vsig_w: false,
     };
-    let groups: Vec<(Vec<([f64; 3], f64)>, u64)> = {
+    let groups: Vec<(Vec<ForceOut>, u64)> = {
         let parts = &*parts;
         tree.leaves
             .par_iter()
@@ -95,8 +79,8 @@ pub fn compute_forces<L: Lane>(
         stats.pairs += pairs;
         let node = &tree.nodes[g];
         for (i, (a, du)) in (node.start..node.end).zip(out) {
-            for d in 0..3 {
-                parts.acc[d][i] = a[d];
+            for (acc, a) in parts.acc.iter_mut().zip(a) {
+                acc[i] = *a;
             }
             parts.du[i] = if evolve_u { *du } else { 0.0 };
         }
@@ -125,7 +109,7 @@ fn force_group<L: Lane>(
     domain: &Domain,
     diss: &Dissipation,
     group: usize,
-) -> (Vec<([f64; 3], f64)>, u64) {
+) -> (Vec<ForceOut>, u64) {
     let node = &tree.nodes[group];
     let cands = gather(bump, tree, parts, domain, group, Search::Mutual);
     let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
@@ -166,18 +150,18 @@ fn force_group<L: Lane>(
                     min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
                 });
                 let b_side = HydroSide {
-                    v: std::array::from_fn(|k| L::load(&vel[k], c)),
-                    h_inv: L::load(&h_inv, c),
-                    p_term: L::load(&p_term, c),
-                    omega_inv: L::load(&omega_inv, c),
-                    rho: L::load(&rho, c),
-                    pressure: L::load(&pressure, c),
-                    c_sig: L::load(&c_sig, c),
-                    alpha: L::load(&alpha, c),
-                    u: L::load(&u, c),
+                    v: std::array::from_fn(|k| L::load(vel[k], c)),
+                    h_inv: L::load(h_inv, c),
+                    p_term: L::load(p_term, c),
+                    omega_inv: L::load(omega_inv, c),
+                    rho: L::load(rho, c),
+                    pressure: L::load(pressure, c),
+                    c_sig: L::load(c_sig, c),
+                    alpha: L::load(alpha, c),
+                    u: L::load(u, c),
                 };
                 let k = PairKernel::new(d, a_side.h_inv, b_side.h_inv);
-                hydro_pair(&k, L::load(&mass, c), &a_side, &b_side, diss, &mut acc);
+                hydro_pair(&k, L::load(mass, c), &a_side, &b_side, diss, &mut acc);
             }
             (acc.a.map(|x| x.sum()), acc.du.sum())
         })

@@ -5,6 +5,9 @@
 //! Code units: G = 1 and μ0 = 1, with the length and mass units of each run (see
 //! [`units`]); physical units appear only at the edges (setup, headers, pictures).
 
+// Loops over the three axes index several per-axis arrays at once; iterators hide that.
+#![allow(clippy::needless_range_loop)]
+
 pub mod analysis;
 pub mod bench;
 pub mod density;

@@ -8,7 +8,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "lodestar", version, about = "Smoothed particle MHD for star formation")]
+#[command(
+    name = "lodestar",
+    version,
+    about = "Smoothed particle MHD for star formation"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -122,10 +126,8 @@ enum Problem {
 }
 
 fn parse_count(s: &str) -> std::result::Result<usize, String> {
-    let v: f64 = s
-        .parse()
-        .map_err(|_| format!("`{s}` is not a number"))?;
-    if !(v >= 1.0 && v <= 1e10 && v.fract() == 0.0) {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if !((1.0..=1e10).contains(&v) && v.fract() == 0.0) {
         return Err(format!("`{s}` is not a whole number in [1, 1e10]"));
     }
     Ok(v as usize)
@@ -148,15 +150,35 @@ fn execute(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Setup { problem } => {
             let (out, force, made) = match problem {
-                Problem::Sod { out, nx, ny, lattice, gamma, t_end, dt_out, force } => {
-                    (out, force, setup::sod(nx, ny, lattice, gamma, t_end, dt_out)?)
-                }
-                Problem::Sedov { out, nx, gamma, t_end, dt_out, force } => {
-                    (out, force, setup::sedov(nx, gamma, t_end, dt_out)?)
-                }
-                Problem::Lattice { out, nx, t_end, dt_out, force } => {
-                    (out, force, setup::lattice(nx, t_end, dt_out)?)
-                }
+                Problem::Sod {
+                    out,
+                    nx,
+                    ny,
+                    lattice,
+                    gamma,
+                    t_end,
+                    dt_out,
+                    force,
+                } => (
+                    out,
+                    force,
+                    setup::sod(nx, ny, lattice, gamma, t_end, dt_out)?,
+                ),
+                Problem::Sedov {
+                    out,
+                    nx,
+                    gamma,
+                    t_end,
+                    dt_out,
+                    force,
+                } => (out, force, setup::sedov(nx, gamma, t_end, dt_out)?),
+                Problem::Lattice {
+                    out,
+                    nx,
+                    t_end,
+                    dt_out,
+                    force,
+                } => (out, force, setup::lattice(nx, t_end, dt_out)?),
             };
             let (parts, params) = made;
             let n = parts.len();
@@ -168,7 +190,12 @@ fn execute(cli: Cli) -> Result<()> {
                 snapshot::snapshot_path(&out, 0).display()
             );
         }
-        Command::Run { params, threads: t, resume, quiet } => {
+        Command::Run {
+            params,
+            threads: t,
+            resume,
+            quiet,
+        } => {
             threads(t)?;
             let s = simulation::run(&params, resume, !quiet)?;
             if !quiet {
@@ -194,25 +221,45 @@ fn execute(cli: Cli) -> Result<()> {
             println!("time       {:.9e}", snap.state.time);
             println!("step       {}", snap.state.step);
             println!("particles  {}", snap.parts.len());
-            println!("energies   ekin {:.9e}  etherm {:.9e}  etot {:.9e}", t.ekin, t.etherm, t.etot);
+            println!(
+                "energies   ekin {:.9e}  etherm {:.9e}  etot {:.9e}",
+                t.ekin, t.etherm, t.etot
+            );
             println!(
                 "momentum   ({:.6e}, {:.6e}, {:.6e})",
                 t.momentum[0], t.momentum[1], t.momentum[2]
             );
             println!("rho_max    {:.6e}   v_max {:.6e}", t.rho_max, t.v_max);
         }
-        Command::Plot { snapshot: path, quantity, output } => {
+        Command::Plot {
+            snapshot: path,
+            quantity,
+            output,
+        } => {
             let snap = snapshot::read(&path)?;
             let gamma = read_gamma(&path)?;
             lodestar::plot::profile(&snap, gamma, quantity, &output)?;
             println!("{}", output.display());
         }
-        Command::Bench { problem, physics, n, threads: t, repeats, no_scalar } => {
+        Command::Bench {
+            problem,
+            physics,
+            n,
+            threads: t,
+            repeats,
+            no_scalar,
+        } => {
             if problem != "lattice" {
-                return Err(Error::param("--problem", format!("unknown benchmark problem `{problem}` (available: lattice)")));
+                return Err(Error::param(
+                    "--problem",
+                    format!("unknown benchmark problem `{problem}` (available: lattice)"),
+                ));
             }
             if physics != "hydro" {
-                return Err(Error::param("--physics", format!("`{physics}` is not built yet (available: hydro)")));
+                return Err(Error::param(
+                    "--physics",
+                    format!("`{physics}` is not built yet (available: hydro)"),
+                ));
             }
             threads(t)?;
             let report = bench::run(n, repeats, !no_scalar)?;

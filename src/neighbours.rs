@@ -97,7 +97,12 @@ impl<'b> Candidates<'b> {
     /// where it is needed: periodic ones along which the group's half-width plus the pair
     /// reach `reach` could exceed half the box (elsewhere the images taken about the group
     /// centre are already the nearest ones).
-    pub fn periods(&self, domain: &Domain, group_half: [f64; 3], reach: f64) -> [Option<(f64, f64)>; 3] {
+    pub fn periods(
+        &self,
+        domain: &Domain,
+        group_half: [f64; 3],
+        reach: f64,
+    ) -> [Option<(f64, f64)>; 3] {
         let size = domain.size();
         std::array::from_fn(|d| {
             (domain.periodic && group_half[d] + reach >= 0.5 * size[d])
@@ -189,7 +194,7 @@ pub fn gather<'b>(
         if kept > 0 {
             c.count += kept;
             let last = *c.idx.last().expect("kept > 0");
-            while (c.idx.len() - chunk.start) % Simd::WIDTH != 0 {
+            while !(c.idx.len() - chunk.start).is_multiple_of(Simd::WIDTH) {
                 c.idx.push(last);
                 c.real.push(false);
                 for d in 0..3 {

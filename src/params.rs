@@ -160,13 +160,12 @@ impl RunParams {
                 ));
             }
         }
-        if self.eos.kind == EosKind::Adiabatic && !(self.eos.gamma > 1.0 && self.eos.gamma < 10.0)
-        {
+        if self.eos.kind == EosKind::Adiabatic && !(self.eos.gamma > 1.0 && self.eos.gamma < 10.0) {
             return Err(Error::param("eos.gamma", "must lie in (1, 10)"));
         }
         if self.eos.kind == EosKind::Barotropic {
             positive("eos.rho_c1", self.eos.rho_c1, false)?;
-            if !(self.eos.rho_c2 > self.eos.rho_c1) {
+            if self.eos.rho_c2.partial_cmp(&self.eos.rho_c1) != Some(std::cmp::Ordering::Greater) {
                 return Err(Error::param("eos.rho_c2", "must exceed eos.rho_c1"));
             }
         }
@@ -200,14 +199,20 @@ fn one_line(e: &toml::de::Error, text: &str) -> String {
 fn positive(key: &str, v: f64, zero_ok: bool) -> Result<()> {
     if !v.is_finite() || v < 0.0 || (!zero_ok && v == 0.0) {
         let what = if zero_ok { "≥ 0" } else { "> 0" };
-        return Err(Error::param(key, format!("must be finite and {what}, got {v}")));
+        return Err(Error::param(
+            key,
+            format!("must be finite and {what}, got {v}"),
+        ));
     }
     Ok(())
 }
 
 fn range(key: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
     if !(v.is_finite() && v >= lo && v <= hi) {
-        return Err(Error::param(key, format!("must lie in [{lo}, {hi}], got {v}")));
+        return Err(Error::param(
+            key,
+            format!("must lie in [{lo}, {hi}], got {v}"),
+        ));
     }
     Ok(())
 }

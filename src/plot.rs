@@ -1,8 +1,8 @@
 //! Pictures: particle profiles along an axis (with the exact solution where one exists).
 
 use crate::analysis::riemann;
-use crate::error::{Error, Result};
 use crate::eos::pressure_sound_speed;
+use crate::error::{Error, Result};
 use crate::params::{EosKind, EosParams};
 use crate::snapshot::Snapshot;
 use plotters::prelude::*;
@@ -44,37 +44,43 @@ pub fn profile(snap: &Snapshot, gamma: f64, quantity: ProfileQuantity, out: &Pat
         ProfileQuantity::U => p.u[i],
     };
     let pts: Vec<(f64, f64)> = (0..p.len()).map(|i| (p.pos[0][i], value(i))).collect();
-    let (xmin, xmax) = pts
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, q| (a.0.min(q.0), a.1.max(q.0)));
-    let (ymin, ymax) = pts
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, q| (a.0.min(q.1), a.1.max(q.1)));
-    let pad = 0.08 * (ymax - ymin).max(1e-12);
-    let exact: Option<Vec<(f64, f64)>> = (snap.problem == "sod" && snap.state.time > 0.0).then(|| {
-        let r = riemann::sod(gamma);
-        let t = snap.state.time;
-        (0..=2000)
-            .map(|k| {
-                let x = xmin + (xmax - xmin) * k as f64 / 2000.0;
-                // the tube's interface is at x = 0; the mirrored one at ±1 is outside |x| < 0.6
-                let s = r.sample(x / t);
-                let y = match quantity {
-                    ProfileQuantity::Density => s.rho,
-                    ProfileQuantity::Pressure => s.p,
-                    ProfileQuantity::Vx => s.v,
-                    ProfileQuantity::U => s.p / ((gamma - 1.0) * s.rho),
-                };
-                (x, y)
-            })
-            .collect()
+    let (xmin, xmax) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, q| {
+        (a.0.min(q.0), a.1.max(q.0))
     });
+    let (ymin, ymax) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, q| {
+        (a.0.min(q.1), a.1.max(q.1))
+    });
+    let pad = 0.08 * (ymax - ymin).max(1e-12);
+    let exact: Option<Vec<(f64, f64)>> =
+        (snap.problem == "sod" && snap.state.time > 0.0).then(|| {
+            let r = riemann::sod(gamma);
+            let t = snap.state.time;
+            (0..=2000)
+                .map(|k| {
+                    let x = xmin + (xmax - xmin) * k as f64 / 2000.0;
+                    // the tube's interface is at x = 0; the mirrored one at ±1 is outside |x| < 0.6
+                    let s = r.sample(x / t);
+                    let y = match quantity {
+                        ProfileQuantity::Density => s.rho,
+                        ProfileQuantity::Pressure => s.p,
+                        ProfileQuantity::Vx => s.v,
+                        ProfileQuantity::U => s.p / ((gamma - 1.0) * s.rho),
+                    };
+                    (x, y)
+                })
+                .collect()
+        });
     let draw = || -> std::result::Result<(), Box<dyn std::error::Error>> {
         let root = BitMapBackend::new(out, (1000, 640)).into_drawing_area();
         root.fill(&WHITE)?;
         let mut chart = ChartBuilder::on(&root)
             .caption(
-                format!("{}: {} at t = {:.4}", snap.problem, quantity.label(), snap.state.time),
+                format!(
+                    "{}: {} at t = {:.4}",
+                    snap.problem,
+                    quantity.label(),
+                    snap.state.time
+                ),
                 ("sans-serif", 26),
             )
             .margin(16)
@@ -88,7 +94,10 @@ pub fn profile(snap: &Snapshot, gamma: f64, quantity: ProfileQuantity, out: &Pat
             .label_style(("sans-serif", 18))
             .draw()?;
         chart
-            .draw_series(pts.iter().map(|&q| Circle::new(q, 1, BLUE.mix(0.3).filled())))?
+            .draw_series(
+                pts.iter()
+                    .map(|&q| Circle::new(q, 1, BLUE.mix(0.3).filled())),
+            )?
             .label(format!("Lodestar ({} particles)", p.len()))
             .legend(|(x, y)| Circle::new((x + 10, y), 4, BLUE.filled()));
         if let Some(ex) = &exact {

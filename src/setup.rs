@@ -17,7 +17,13 @@ use std::path::Path;
 pub const HFACT: f64 = 1.2;
 
 /// Parameters shared by the dimensionless adiabatic verification problems.
-pub fn adiabatic_params(problem: &str, gamma: f64, domain: Domain, t_end: f64, dt_out: f64) -> RunParams {
+pub fn adiabatic_params(
+    problem: &str,
+    gamma: f64,
+    domain: Domain,
+    t_end: f64,
+    dt_out: f64,
+) -> RunParams {
     RunParams {
         run: RunSection {
             problem: problem.to_string(),
@@ -145,11 +151,17 @@ pub fn sod(
     t_end: f64,
     dt_out: f64,
 ) -> Result<(Particles, RunParams)> {
-    if nx < 8 || nx % 2 != 0 {
-        return Err(Error::param("--nx", format!("need an even number ≥ 8, got {nx}")));
+    if nx < 8 || !nx.is_multiple_of(2) {
+        return Err(Error::param(
+            "--nx",
+            format!("need an even number ≥ 8, got {nx}"),
+        ));
     }
-    if ny < 12 || ny % 4 != 0 {
-        return Err(Error::param("--ny", format!("need a multiple of 4, ≥ 12, got {ny}")));
+    if ny < 12 || !ny.is_multiple_of(4) {
+        return Err(Error::param(
+            "--ny",
+            format!("need a multiple of 4, ≥ 12, got {ny}"),
+        ));
     }
     let dx = 0.5 / nx as f64;
     let (row, layer) = lattice.row_layer();
@@ -165,8 +177,18 @@ pub fn sod(
     let (lo, hi) = (domain.min, domain.max);
     let u_left = 1.0 / ((gamma - 1.0) * 1.0);
     let u_right = 0.1 / ((gamma - 1.0) * 0.125);
-    fill_lattice(&mut p, lattice, lo, [0.0, hi[1], hi[2]], dx, m, |_| ([0.0; 3], u_left));
-    fill_lattice(&mut p, lattice, [0.0, lo[1], lo[2]], hi, 2.0 * dx, m, |_| ([0.0; 3], u_right));
+    fill_lattice(&mut p, lattice, lo, [0.0, hi[1], hi[2]], dx, m, |_| {
+        ([0.0; 3], u_left)
+    });
+    fill_lattice(
+        &mut p,
+        lattice,
+        [0.0, lo[1], lo[2]],
+        hi,
+        2.0 * dx,
+        m,
+        |_| ([0.0; 3], u_right),
+    );
     let params = adiabatic_params("sod", gamma, domain, t_end, dt_out);
     Ok((p, params))
 }

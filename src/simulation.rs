@@ -202,7 +202,13 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
     let params = RunParams::load(param_path)?;
     let dir = param_path
         .parent()
-        .map(|d| if d.as_os_str().is_empty() { Path::new(".") } else { d })
+        .map(|d| {
+            if d.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                d
+            }
+        })
         .unwrap_or(Path::new("."));
     let snaps = list_snapshots(dir)?;
     let Some((first_index, _)) = snaps.first() else {

@@ -73,7 +73,10 @@ fn string(g: &Group, name: &str, v: &str) -> hdf5::Result<()> {
 }
 
 fn array<T: H5Type>(g: &Group, name: &str, v: &[T]) -> hdf5::Result<()> {
-    g.new_dataset::<T>().shape(v.len()).create(name)?.write_raw(v)
+    g.new_dataset::<T>()
+        .shape(v.len())
+        .create(name)?
+        .write_raw(v)
 }
 
 fn vectors(g: &Group, name: &str, v: &[Vec<f64>; 3], order: &[usize]) -> hdf5::Result<()> {
@@ -258,7 +261,10 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         dalpha: read_vec(&ig, "integrator", "dalpha", 1)?,
         dt: read_vec(&pg, "particles", "dt", 1)?,
     };
-    let finite = parts.arrays_mut().iter().all(|a| a.iter().all(|v| v.is_finite()));
+    let finite = parts
+        .arrays_mut()
+        .iter()
+        .all(|a| a.iter().all(|v| v.is_finite()));
     if !finite {
         return Err(bad("particle data contains NaN or infinity".into()));
     }

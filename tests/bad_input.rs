@@ -16,7 +16,10 @@ fn lodestar(args: &[&str]) -> Output {
 fn fails_with(out: &Output, needles: &[&str]) {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "unexpected success: {err}");
-    assert!(!err.contains("panicked") && !err.contains("RUST_BACKTRACE"), "panic: {err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
+        "panic: {err}"
+    );
     assert_eq!(err.trim().lines().count(), 1, "not one line: {err}");
     for n in needles {
         assert!(err.contains(n), "`{n}` not in: {err}");
@@ -24,8 +27,21 @@ fn fails_with(out: &Output, needles: &[&str]) {
 }
 
 fn setup_sod(dir: &Path) {
-    let out = lodestar(&["setup", "sod", "--nx", "32", "--ny", "12", "--out", dir.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = lodestar(&[
+        "setup",
+        "sod",
+        "--nx",
+        "32",
+        "--ny",
+        "12",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 fn with_param(dir: &Path, edit: impl Fn(&str) -> String) -> String {
@@ -35,17 +51,35 @@ fn with_param(dir: &Path, edit: impl Fn(&str) -> String) -> String {
     path.to_str().unwrap().to_string()
 }
 
+/// An edit of run.toml's text.
+type Edit = dyn Fn(&str) -> String;
+
 #[test]
 fn malformed_parameter_files_are_rejected_with_the_key() {
     let dir = tempfile::tempdir().unwrap();
     setup_sod(dir.path());
     let original = std::fs::read_to_string(dir.path().join("run.toml")).unwrap();
-    let cases: [(&dyn Fn(&str) -> String, &[&str]); 5] = [
-        (&|t: &str| t.replace("[density]", "[density]\nhfactor = 1.2"), &["unknown field", "hfactor"]),
-        (&|t: &str| t.replace("hfact = 1.2", "hfact = \"big\""), &["invalid type", "line"]),
-        (&|t: &str| t.replace("hfact = 1.2", "hfact = 5.0"), &["density.hfact"]),
-        (&|t: &str| t.replace("t_end = 0.2", "t_end = -1.0"), &["run.t_end"]),
-        (&|t: &str| t.replace("kind = \"adiabatic\"", "kind = \"polytropic\""), &["unknown variant", "polytropic"]),
+    let cases: [(&Edit, &[&str]); 5] = [
+        (
+            &|t: &str| t.replace("[density]", "[density]\nhfactor = 1.2"),
+            &["unknown field", "hfactor"],
+        ),
+        (
+            &|t: &str| t.replace("hfact = 1.2", "hfact = \"big\""),
+            &["invalid type", "line"],
+        ),
+        (
+            &|t: &str| t.replace("hfact = 1.2", "hfact = 5.0"),
+            &["density.hfact"],
+        ),
+        (
+            &|t: &str| t.replace("t_end = 0.2", "t_end = -1.0"),
+            &["run.t_end"],
+        ),
+        (
+            &|t: &str| t.replace("kind = \"adiabatic\"", "kind = \"polytropic\""),
+            &["unknown variant", "polytropic"],
+        ),
     ];
     for (edit, needles) in cases {
         let toml = with_param(dir.path(), |t| edit(t));
@@ -59,14 +93,23 @@ fn malformed_parameter_files_are_rejected_with_the_key() {
 #[test]
 fn missing_and_truncated_snapshots_are_rejected() {
     let dir = tempfile::tempdir().unwrap();
-    fails_with(&lodestar(&["info", "no/such/snap_00000.h5"]), &["no such file"]);
+    fails_with(
+        &lodestar(&["info", "no/such/snap_00000.h5"]),
+        &["no such file"],
+    );
     setup_sod(dir.path());
     let snap = dir.path().join("snap_00000.h5");
     let bytes = std::fs::read(&snap).unwrap();
     std::fs::write(&snap, &bytes[..bytes.len() / 3]).unwrap();
-    fails_with(&lodestar(&["info", snap.to_str().unwrap()]), &["snap_00000.h5"]);
+    fails_with(
+        &lodestar(&["info", snap.to_str().unwrap()]),
+        &["snap_00000.h5"],
+    );
     let toml = dir.path().join("run.toml");
-    fails_with(&lodestar(&["run", toml.to_str().unwrap()]), &["snap_00000.h5"]);
+    fails_with(
+        &lodestar(&["run", toml.to_str().unwrap()]),
+        &["snap_00000.h5"],
+    );
     // the truncated file is left as it was
     assert_eq!(std::fs::read(&snap).unwrap().len(), bytes.len() / 3);
     // an empty directory has nothing to run
@@ -84,10 +127,20 @@ fn existing_runs_are_never_overwritten() {
     setup_sod(dir.path());
     let d = dir.path().to_str().unwrap();
     let before = std::fs::read(dir.path().join("snap_00000.h5")).unwrap();
-    fails_with(&lodestar(&["setup", "sod", "--out", d]), &["already holds a run"]);
-    assert_eq!(std::fs::read(dir.path().join("snap_00000.h5")).unwrap(), before);
+    fails_with(
+        &lodestar(&["setup", "sod", "--out", d]),
+        &["already holds a run"],
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("snap_00000.h5")).unwrap(),
+        before
+    );
     // a later snapshot means a started run: plain `run` refuses, --resume is the way on
-    std::fs::copy(dir.path().join("snap_00000.h5"), dir.path().join("snap_00001.h5")).unwrap();
+    std::fs::copy(
+        dir.path().join("snap_00000.h5"),
+        dir.path().join("snap_00001.h5"),
+    )
+    .unwrap();
     let toml = dir.path().join("run.toml");
     fails_with(&lodestar(&["run", toml.to_str().unwrap()]), &["--resume"]);
 }
@@ -97,8 +150,14 @@ fn bad_command_lines_are_rejected() {
     let out = lodestar(&["setup", "sod", "--nx", "many", "--out", "x"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--nx"));
-    fails_with(&lodestar(&["setup", "sod", "--nx", "7", "--out", "x"]), &["--nx"]);
-    fails_with(&lodestar(&["bench", "--physics", "gravity", "--n", "1000"]), &["--physics"]);
+    fails_with(
+        &lodestar(&["setup", "sod", "--nx", "7", "--out", "x"]),
+        &["--nx"],
+    );
+    fails_with(
+        &lodestar(&["bench", "--physics", "gravity", "--n", "1000"]),
+        &["--physics"],
+    );
     fails_with(&lodestar(&["run", "/nonexistent/run.toml"]), &["run.toml"]);
     let out = lodestar(&["frobnicate"]);
     assert_eq!(out.status.code(), Some(2));

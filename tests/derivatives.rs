@@ -1,4 +1,5 @@
 //! Unit-level derivative tests on a lattice (tests.md U2, U3, U9, U14).
+#![allow(clippy::needless_range_loop)]
 
 mod common;
 use common::*;
@@ -18,14 +19,26 @@ fn u2_lattice_density_has_57_neighbours() {
     let dx = 1.0 / nx as f64;
     let stats = sim.density_stats;
     for i in 0..sim.parts.len() {
-        assert!((sim.parts.h[i] / (1.2 * dx) - 1.0).abs() < 3.6e-4, "h = {}", sim.parts.h[i]);
-        assert!((sim.parts.omega[i] - OMEGA_LATTICE).abs() < 1e-4, "Ω = {}", sim.parts.omega[i]);
+        assert!(
+            (sim.parts.h[i] / (1.2 * dx) - 1.0).abs() < 3.6e-4,
+            "h = {}",
+            sim.parts.h[i]
+        );
+        assert!(
+            (sim.parts.omega[i] - OMEGA_LATTICE).abs() < 1e-4,
+            "Ω = {}",
+            sim.parts.omega[i]
+        );
     }
     assert_eq!(stats.neighbours_min, 57);
     assert_eq!(stats.neighbours_max, 57);
     // from converged h the Newton solve needs at most 3 evaluations
     sim.evaluate().unwrap();
-    assert!(sim.density_stats.iterations_max <= 3, "{:?}", sim.density_stats);
+    assert!(
+        sim.density_stats.iterations_max <= 3,
+        "{:?}",
+        sim.density_stats
+    );
     assert_eq!(sim.density_stats.bisected, 0);
 }
 
@@ -47,10 +60,15 @@ fn energy(x: [f64; 3]) -> f64 {
 #[test]
 fn u3_hydro_derivatives_match_analytic() {
     let nx = 100;
-    let mut sim = lattice_sim(nx, 1.0, |x| (velocity(x), energy(x)), |p| {
-        p.viscosity.alpha = 0.0;
-        p.conductivity.alpha_u = 0.0;
-    });
+    let mut sim = lattice_sim(
+        nx,
+        1.0,
+        |x| (velocity(x), energy(x)),
+        |p| {
+            p.viscosity.alpha = 0.0;
+            p.conductivity.alpha_u = 0.0;
+        },
+    );
     sim.evaluate().unwrap();
     let p = &sim.parts;
     let n = p.len();
@@ -81,19 +99,31 @@ fn u3_hydro_derivatives_match_analytic() {
 
 #[test]
 fn u9_uniform_state_stays_uniform_and_u14_momentum_is_conserved() {
-    let mut sim = lattice_sim(24, 1.0, |_| ([0.3, -0.2, 0.1], 2.0), |p| {
-        p.viscosity.alpha = 1.0;
-    });
+    let mut sim = lattice_sim(
+        24,
+        1.0,
+        |_| ([0.3, -0.2, 0.1], 2.0),
+        |p| {
+            p.viscosity.alpha = 1.0;
+        },
+    );
     sim.evaluate().unwrap();
     let p = &sim.parts;
-    let amax = (0..3).flat_map(|d| p.acc[d].iter()).fold(0.0f64, |m, v| m.max(v.abs()));
+    let amax = (0..3)
+        .flat_map(|d| p.acc[d].iter())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
     let dumax = p.du.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     // force scale P/(ρ h) = (2/3 · 2)/(1.2/24) ≈ 27
     assert!(amax < 1e-12 * 27.0, "uniform state accelerates: {amax}");
     assert!(dumax < 1e-12 * 27.0, "uniform state heats: {dumax}");
 
     // a perturbed, shearing state: forces are pairwise antisymmetric
-    let mut sim = lattice_sim(20, 1.0, |x| (velocity(x), energy(x)), |p| p.viscosity.alpha = 1.0);
+    let mut sim = lattice_sim(
+        20,
+        1.0,
+        |x| (velocity(x), energy(x)),
+        |p| p.viscosity.alpha = 1.0,
+    );
     for i in 0..sim.parts.len() {
         let s = (i as f64 * 0.618_034).fract() - 0.5;
         sim.parts.pos[0][i] += 0.1 / 20.0 * s;
@@ -121,7 +151,12 @@ fn u9_uniform_state_stays_uniform_and_u14_momentum_is_conserved() {
 #[test]
 fn simd_and_scalar_loops_agree() {
     let make = || {
-        let mut s = lattice_sim(16, 1.0, |x| (velocity(x), energy(x)), |p| p.viscosity.switch = true);
+        let mut s = lattice_sim(
+            16,
+            1.0,
+            |x| (velocity(x), energy(x)),
+            |p| p.viscosity.switch = true,
+        );
         for i in 0..s.parts.len() {
             let f = (i as f64 * 0.754_877).fract() - 0.5;
             s.parts.pos[1][i] += 0.2 / 16.0 * f;

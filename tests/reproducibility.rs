@@ -3,8 +3,8 @@
 
 use lodestar::params::RunParams;
 use lodestar::setup::{self, Lattice};
-use lodestar::snapshot::{self, list_snapshots};
 use lodestar::simulation;
+use lodestar::snapshot::{self, list_snapshots};
 use std::path::Path;
 
 fn small_sod(dir: &Path, t_end: f64) {

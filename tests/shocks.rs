@@ -1,5 +1,6 @@
 //! Shock tests against exact solutions (tests.md H1 Sod, H2 Sedov), run end to end through
 //! `setup` → `run` → snapshot files, as a user would.
+#![allow(clippy::needless_range_loop)]
 
 use lodestar::analysis::riemann;
 use lodestar::particles::Particles;
@@ -39,7 +40,9 @@ fn h1_sod_shock_tube_matches_the_exact_solution() {
         .map(|&i| (p.rho[i] - exact.sample(x[i] / t).rho).abs())
         .sum::<f64>()
         / sel.len() as f64;
-    let pressure: Vec<f64> = (0..p.len()).map(|i| (gamma - 1.0) * p.rho[i] * p.u[i]).collect();
+    let pressure: Vec<f64> = (0..p.len())
+        .map(|i| (gamma - 1.0) * p.rho[i] * p.u[i])
+        .collect();
     // plateaus, away from the waves by a few h
     let rho_l = mean_where(&p, &p.rho, |i| x[i] > 0.0 && x[i] < 0.13);
     let rho_r = mean_where(&p, &p.rho, |i| x[i] > 0.21 && x[i] < 0.33);
@@ -63,9 +66,17 @@ fn h1_sod_shock_tube_matches_the_exact_solution() {
         .iter()
         .enumerate()
         .filter(|(_, s)| s.1 > 0)
-        .map(|(b, s)| (0.25 + (b as f64 + 0.5) * 0.3 / bins as f64, s.0 / s.1 as f64))
+        .map(|(b, s)| {
+            (
+                0.25 + (b as f64 + 0.5) * 0.3 / bins as f64,
+                s.0 / s.1 as f64,
+            )
+        })
         .collect();
-    let k = prof.iter().position(|&(_, r)| r < mid).expect("shock found");
+    let k = prof
+        .iter()
+        .position(|&(_, r)| r < mid)
+        .expect("shock found");
     let (x0, r0) = prof[k - 1];
     let (x1, r1) = prof[k];
     let x_shock = x0 + (mid - r0) * (x1 - x0) / (r1 - r0);
@@ -83,7 +94,10 @@ fn h1_sod_shock_tube_matches_the_exact_solution() {
     ] {
         assert!((got / want - 1.0).abs() < 0.02, "plateau {got} vs {want}");
     }
-    assert!((x_shock - x_exact).abs() < 1.5 * dx_r, "shock at {x_shock}, exact {x_exact}");
+    assert!(
+        (x_shock - x_exact).abs() < 1.5 * dx_r,
+        "shock at {x_shock}, exact {x_exact}"
+    );
 }
 
 #[test]
@@ -109,7 +123,10 @@ fn h2_sedov_blast_radius_energy_and_momentum() {
         .enumerate()
         .filter(|(_, s)| s.1 > 0)
         .map(|(b, s)| (b, s.0 / s.1 as f64))
-        .fold((0, 0.0), |best, (b, v)| if v > best.1 { (b, v) } else { best });
+        .fold(
+            (0, 0.0),
+            |best, (b, v)| if v > best.1 { (b, v) } else { best },
+        );
     let r_shock = (peak as f64 + 0.5) * 0.6 / nb as f64;
     let r_exact = 1.1517 * (1.0f64 * 0.1 * 0.1 / 1.0).powf(0.2);
     // conservation, from the evolution log
@@ -120,7 +137,10 @@ fn h2_sedov_blast_radius_energy_and_momentum() {
     let scale: f64 = (0..p.len())
         .map(|i| p.mass[i] * (0..3).map(|d| p.vel[d][i].powi(2)).sum::<f64>().sqrt())
         .sum();
-    let pmax = ["px", "py", "pz"].iter().map(|c| last[col(c)].abs()).fold(0.0, f64::max);
+    let pmax = ["px", "py", "pz"]
+        .iter()
+        .map(|c| last[col(c)].abs())
+        .fold(0.0, f64::max);
     println!(
         "Sedov 32^3: R = {r_shock:.4} (exact {r_exact:.4}, {:+.2}%), energy error {:.2e}, |P|/Σm|v| {:.2e}",
         100.0 * (r_shock / r_exact - 1.0),

@@ -52,12 +52,12 @@ pub fn phi_and_dphi<L: Lane>(q: L) -> (L, L) {
     let q3 = q2 * q;
     let q4 = q2 * q2;
     let q5 = q4 * q;
-    let phi_in =
-        L::splat(2.0 / 3.0) * q2 - L::splat(0.3) * q4 + L::splat(0.1) * q5 - L::splat(1.4);
+    let phi_in = L::splat(2.0 / 3.0) * q2 - L::splat(0.3) * q4 + L::splat(0.1) * q5 - L::splat(1.4);
     let dphi_in = L::splat(4.0 / 3.0) * q - L::splat(1.2) * q3 + L::splat(0.5) * q4;
     let qs = q.max(L::splat(1e-300));
     let inv_q = one / qs;
-    let phi_mid = L::splat(4.0 / 3.0) * q2 - q3 + L::splat(0.3) * q4 - L::splat(1.0 / 30.0) * q5
+    let phi_mid = L::splat(4.0 / 3.0) * q2 - q3 + L::splat(0.3) * q4
+        - L::splat(1.0 / 30.0) * q5
         - L::splat(1.6)
         + L::splat(1.0 / 15.0) * inv_q;
     let dphi_mid = L::splat(8.0 / 3.0) * q - L::splat(3.0) * q2 + L::splat(1.2) * q3
@@ -171,7 +171,13 @@ mod tests {
         let mut s = 0.0;
         for i in 0..=n {
             let r = i as f64 * dr;
-            let wgt = if i == 0 || i == n { 1.0 } else if i % 2 == 1 { 4.0 } else { 2.0 };
+            let wgt = if i == 0 || i == n {
+                1.0
+            } else if i % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
             s += wgt * r * r * w(r, 1.0);
         }
         let integral = 4.0 * PI * s * dr / 3.0;

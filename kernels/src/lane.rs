@@ -176,7 +176,9 @@ impl Lane for f64x8 {
     }
     #[inline(always)]
     fn hmax(self) -> f64 {
-        self.to_array().into_iter().fold(f64::NEG_INFINITY, f64::max)
+        self.to_array()
+            .into_iter()
+            .fold(f64::NEG_INFINITY, f64::max)
     }
     #[inline(always)]
     fn count(mask: f64x8) -> usize {

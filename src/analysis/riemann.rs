@@ -79,7 +79,11 @@ impl Riemann {
         let out = if ps > s.p {
             let shock = v - c * ((g + 1.0) / (2.0 * g) * ps / s.p + (g - 1.0) / (2.0 * g)).sqrt();
             if x < shock {
-                State { rho: s.rho, v, p: s.p }
+                State {
+                    rho: s.rho,
+                    v,
+                    p: s.p,
+                }
             } else {
                 let r = ps / s.p;
                 let gm = (g - 1.0) / (g + 1.0);
@@ -94,7 +98,11 @@ impl Riemann {
             let cs = c * (ps / s.p).powf((g - 1.0) / (2.0 * g));
             let tail = vs - cs;
             if x < head {
-                State { rho: s.rho, v, p: s.p }
+                State {
+                    rho: s.rho,
+                    v,
+                    p: s.p,
+                }
             } else if x > tail {
                 State {
                     rho: s.rho * (ps / s.p).powf(1.0 / g),
@@ -120,15 +128,24 @@ impl Riemann {
     pub fn right_shock_speed(&self) -> f64 {
         let g = self.gamma;
         let s = self.right;
-        s.v + sound(&s, g) * ((g + 1.0) / (2.0 * g) * self.p_star / s.p + (g - 1.0) / (2.0 * g)).sqrt()
+        s.v + sound(&s, g)
+            * ((g + 1.0) / (2.0 * g) * self.p_star / s.p + (g - 1.0) / (2.0 * g)).sqrt()
     }
 }
 
 /// Sod's problem (tests.md H1).
 pub fn sod(gamma: f64) -> Riemann {
     Riemann::solve(
-        State { rho: 1.0, v: 0.0, p: 1.0 },
-        State { rho: 0.125, v: 0.0, p: 0.1 },
+        State {
+            rho: 1.0,
+            v: 0.0,
+            p: 1.0,
+        },
+        State {
+            rho: 0.125,
+            v: 0.0,
+            p: 0.1,
+        },
         gamma,
     )
 }
@@ -148,7 +165,11 @@ mod tests {
             assert!((r.p_star - p).abs() < 1e-5, "p* {}", r.p_star);
             assert!((r.v_star - u).abs() < 1e-5);
             assert!((r.sample(u - 1e-3).rho - rl).abs() < 1e-5);
-            assert!((r.sample(u + 1e-3).rho - rr).abs() < 1e-5, "rho*R {}", r.sample(u + 1e-3).rho);
+            assert!(
+                (r.sample(u + 1e-3).rho - rr).abs() < 1e-5,
+                "rho*R {}",
+                r.sample(u + 1e-3).rho
+            );
             assert!((r.right_shock_speed() - shock).abs() < 1e-5);
         }
         let r = sod(5.0 / 3.0);
