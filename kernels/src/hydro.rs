@@ -17,8 +17,8 @@ pub struct DensitySums<L> {
     pub divv: L,
     /// Σ m_b (v_ab × r̂) f'(q_ab)
     pub curlv: [L; 3],
-    /// neighbour count: pairs with r < 2h_a (self included)
-    pub count: usize,
+    /// neighbour count: pairs with r < 2h_a (self included), one counter per lane
+    pub count: L,
 }
 
 impl<L: Lane> Default for DensitySums<L> {
@@ -29,7 +29,7 @@ impl<L: Lane> Default for DensitySums<L> {
             dwdh: z,
             divv: z,
             curlv: [z; 3],
-            count: 0,
+            count: z,
         }
     }
 }
@@ -66,7 +66,8 @@ impl<L: Lane> DensitySums<L> {
         self.curlv[1] += mdf_r * (dv[2] * d[0] - dv[0] * d[2]);
         self.curlv[2] += mdf_r * (dv[0] * d[1] - dv[1] * d[0]);
         // padding lanes carry no mass
-        self.count += L::count(L::and(q.lt(L::splat(2.0)), mb.gt(L::splat(0.0))));
+        let inside = L::and(q.lt(L::splat(2.0)), mb.gt(L::splat(0.0)));
+        self.count += L::select(inside, L::splat(1.0), L::splat(0.0));
     }
 
     /// Reduces the lanes and applies the kernel normalisation for smoothing length h.
@@ -82,7 +83,7 @@ impl<L: Lane> DensitySums<L> {
                 NORM * self.curlv[1].sum() / h4,
                 NORM * self.curlv[2].sum() / h4,
             ],
-            count: self.count,
+            count: self.count.sum() as usize,
         }
     }
 }

@@ -42,8 +42,6 @@ pub trait Lane:
     fn sum(self) -> f64;
     /// Maximum over lanes.
     fn hmax(self) -> f64;
-    /// Number of lanes whose flag is set.
-    fn count(mask: Self::Mask) -> usize;
 }
 
 impl Lane for f64 {
@@ -110,10 +108,6 @@ impl Lane for f64 {
     fn hmax(self) -> f64 {
         self
     }
-    #[inline(always)]
-    fn count(mask: bool) -> usize {
-        usize::from(mask)
-    }
 }
 
 impl Lane for f64x8 {
@@ -179,10 +173,6 @@ impl Lane for f64x8 {
         self.to_array()
             .into_iter()
             .fold(f64::NEG_INFINITY, f64::max)
-    }
-    #[inline(always)]
-    fn count(mask: f64x8) -> usize {
-        mask.to_bitmask().count_ones() as usize
     }
 }
 
