@@ -2,7 +2,9 @@
 //! (f64x8) and for the scalar reference, over the same candidate arrays.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use lodestar_kernels::hydro::{hydro_pair, DensitySums, Dissipation, HydroAcc, HydroSide, PairKernel};
+use lodestar_kernels::hydro::{
+    hydro_pair, DensitySums, Dissipation, HydroAcc, HydroSide, PairKernel,
+};
 use lodestar_kernels::{Lane, Simd};
 
 const N: usize = 256;
@@ -15,7 +17,9 @@ struct Cache {
 
 fn cache() -> Cache {
     let r = |k: usize, s: f64| -> Vec<f64> {
-        (0..N).map(|i| ((i * 7 + k * 13) as f64 * 0.618_034).fract() * s - 0.5 * s).collect()
+        (0..N)
+            .map(|i| ((i * 7 + k * 13) as f64 * 0.618_034).fract() * s - 0.5 * s)
+            .collect()
     };
     Cache {
         pos: [r(0, 0.2), r(1, 0.2), r(2, 0.2)],
@@ -65,10 +69,18 @@ fn force<L: Lane>(c: &Cache) -> f64 {
 fn pairs(cr: &mut Criterion) {
     let c = cache();
     let mut g = cr.benchmark_group("256 pairs");
-    g.bench_function("density simd", |b| b.iter(|| density::<Simd>(black_box(&c))));
-    g.bench_function("density scalar", |b| b.iter(|| density::<f64>(black_box(&c))));
-    g.bench_function("hydro force simd", |b| b.iter(|| force::<Simd>(black_box(&c))));
-    g.bench_function("hydro force scalar", |b| b.iter(|| force::<f64>(black_box(&c))));
+    g.bench_function("density simd", |b| {
+        b.iter(|| density::<Simd>(black_box(&c)))
+    });
+    g.bench_function("density scalar", |b| {
+        b.iter(|| density::<f64>(black_box(&c)))
+    });
+    g.bench_function("hydro force simd", |b| {
+        b.iter(|| force::<Simd>(black_box(&c)))
+    });
+    g.bench_function("hydro force scalar", |b| {
+        b.iter(|| force::<f64>(black_box(&c)))
+    });
     g.finish();
 }
 
