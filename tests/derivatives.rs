@@ -181,3 +181,34 @@ fn simd_and_scalar_loops_agree() {
         assert!(e < 1e-12, "SIMD and scalar differ by {e}");
     }
 }
+
+#[test]
+fn morris_monaghan_switch_source_and_decay() {
+    // ∇·v = cos 2πx: the switch grows α where the flow converges and decays it elsewhere
+    let nx = 48;
+    let mut sim = lattice_sim(
+        nx,
+        1.0,
+        |x| {
+            (
+                [0.5 / std::f64::consts::PI * (TAU * x[0]).sin(), 0.0, 0.0],
+                1.0,
+            )
+        },
+        |p| {
+            p.viscosity.switch = true;
+            p.viscosity.alpha = 0.5;
+        },
+    );
+    sim.evaluate().unwrap();
+    let p = &sim.parts;
+    let c = (5.0f64 / 3.0 * 2.0 / 3.0).sqrt();
+    let expected: Vec<f64> = (0..p.len())
+        .map(|i| {
+            let tau = p.h[i] / (0.2 * c);
+            -(0.5 - 0.1) / tau + (-(TAU * p.pos[0][i]).cos()).max(0.0)
+        })
+        .collect();
+    let e = rel_max_err(&p.dalpha, &expected);
+    assert!(e < 5e-3, "dα/dt error {e}");
+}
