@@ -41,13 +41,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn run(n: usize, repeats: usize, with_scalar: bool) -> Result<BenchReport> {
     let nx = (n as f64).cbrt().round().max(8.0) as usize;
     let (parts, params) = setup::lattice(nx, 1.0, 1.0)?;
-    let state = IntegratorState {
-        time: 0.0,
-        step: 0,
-        dt_next: 0.0,
-        have_derivatives: false,
-    };
-    let mut sim = Simulation::new(parts, params, state);
+    let mut sim = Simulation::new(parts, params, IntegratorState::START);
     let t0 = Instant::now();
     sim.reorder();
     let tree_s = t0.elapsed().as_secs_f64();

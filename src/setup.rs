@@ -193,18 +193,23 @@ pub fn sod(
     Ok((p, params))
 }
 
-/// Sedov–Taylor blast (tests.md H2): ρ = 1 on an nx³ cubic lattice in the periodic unit box,
-/// E = 1 of thermal energy kernel-weighted over r < 2ηΔx (W with h = ηΔx), u ≈ 0 elsewhere.
-pub fn sedov(nx: usize, gamma: f64, t_end: f64, dt_out: f64) -> Result<(Particles, RunParams)> {
+/// Lattice spacing and domain of an nx³ lattice filling the periodic unit box [−½, ½]³.
+pub fn unit_box(nx: usize) -> Result<(f64, Domain)> {
     if nx < 8 {
         return Err(Error::param("--nx", format!("need at least 8, got {nx}")));
     }
-    let dx = 1.0 / nx as f64;
     let domain = Domain {
         periodic: true,
         min: [-0.5; 3],
         max: [0.5; 3],
     };
+    Ok((1.0 / nx as f64, domain))
+}
+
+/// Sedov–Taylor blast (tests.md H2): ρ = 1 on an nx³ cubic lattice in the periodic unit box,
+/// E = 1 of thermal energy kernel-weighted over r < 2ηΔx (W with h = ηΔx), u ≈ 0 elsewhere.
+pub fn sedov(nx: usize, gamma: f64, t_end: f64, dt_out: f64) -> Result<(Particles, RunParams)> {
+    let (dx, domain) = unit_box(nx)?;
     let m = dx.powi(3);
     let mut p = Particles::with_capacity(nx * nx * nx);
     let h_dep = HFACT * dx;
@@ -225,15 +230,7 @@ pub fn sedov(nx: usize, gamma: f64, t_end: f64, dt_out: f64) -> Result<(Particle
 /// Uniform periodic box for benchmarks: ρ = 1, u = 1, a smooth velocity field with
 /// compression (so viscosity and the switch work), nx³ particles on a cubic lattice.
 pub fn lattice(nx: usize, t_end: f64, dt_out: f64) -> Result<(Particles, RunParams)> {
-    if nx < 8 {
-        return Err(Error::param("--nx", format!("need at least 8, got {nx}")));
-    }
-    let dx = 1.0 / nx as f64;
-    let domain = Domain {
-        periodic: true,
-        min: [-0.5; 3],
-        max: [0.5; 3],
-    };
+    let (dx, domain) = unit_box(nx)?;
     let tau = 2.0 * std::f64::consts::PI;
     let mut p = Particles::with_capacity(nx * nx * nx);
     cubic_lattice(&mut p, domain.min, domain.max, dx, dx.powi(3), |x| {
@@ -262,13 +259,7 @@ pub fn write_setup(dir: &Path, mut parts: Particles, params: RunParams, force: b
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     parts.alpha.fill(params.viscosity.alpha);
-    let state = IntegratorState {
-        time: 0.0,
-        step: 0,
-        dt_next: 0.0,
-        have_derivatives: false,
-    };
-    let mut sim = Simulation::new(parts, params, state);
+    let mut sim = Simulation::new(parts, params, IntegratorState::START);
     sim.reorder();
     sim.evaluate()?;
     snapshot::write(&snapshot_path(dir, 0), &sim.parts, &sim.state, &sim.params)?;

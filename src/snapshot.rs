@@ -22,6 +22,16 @@ pub struct IntegratorState {
     pub have_derivatives: bool,
 }
 
+impl IntegratorState {
+    /// A run that has not taken a step.
+    pub const START: IntegratorState = IntegratorState {
+        time: 0.0,
+        step: 0,
+        dt_next: 0.0,
+        have_derivatives: false,
+    };
+}
+
 pub struct Snapshot {
     pub parts: Particles,
     pub state: IntegratorState,

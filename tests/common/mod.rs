@@ -1,30 +1,13 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use lodestar::params::{Domain, RunParams};
+use lodestar::params::RunParams;
 use lodestar::particles::Particles;
 use lodestar::setup::{adiabatic_params, cubic_lattice};
 use lodestar::simulation::Simulation;
 use lodestar::snapshot::IntegratorState;
 
 pub const TAU: f64 = 2.0 * std::f64::consts::PI;
-
-pub fn unit_box() -> Domain {
-    Domain {
-        periodic: true,
-        min: [-0.5; 3],
-        max: [0.5; 3],
-    }
-}
-
-pub fn fresh_state() -> IntegratorState {
-    IntegratorState {
-        time: 0.0,
-        step: 0,
-        dt_next: 0.0,
-        have_derivatives: false,
-    }
-}
 
 /// nx³ cubic lattice of density rho0 in the periodic unit box with the given (v, u) field.
 pub fn lattice_sim(
@@ -33,14 +16,13 @@ pub fn lattice_sim(
     state: impl Fn([f64; 3]) -> ([f64; 3], f64),
     tweak: impl FnOnce(&mut RunParams),
 ) -> Simulation {
-    let domain = unit_box();
-    let dx = 1.0 / nx as f64;
+    let (dx, domain) = lodestar::setup::unit_box(nx).unwrap();
     let mut p = Particles::with_capacity(nx * nx * nx);
     cubic_lattice(&mut p, domain.min, domain.max, dx, rho0 * dx.powi(3), state);
     let mut params = adiabatic_params("lattice", 5.0 / 3.0, domain, 1.0, 1.0);
     tweak(&mut params);
     p.alpha.fill(params.viscosity.alpha);
-    Simulation::new(p, params, fresh_state())
+    Simulation::new(p, params, IntegratorState::START)
 }
 
 /// Largest |a_i − b_i| over i, divided by the largest |b_i|.
