@@ -190,6 +190,30 @@ fn write_file(
     Ok(())
 }
 
+/// One dataset of `shape`, converted to `T` by HDF5.
+fn read_array<T: H5Type>(
+    path: &Path,
+    g: &Group,
+    gname: &str,
+    name: &str,
+    shape: &[usize],
+) -> Result<Vec<T>> {
+    let ds = g
+        .dataset(name)
+        .map_err(|_| Error::snapshot(path, format!("missing dataset /{gname}/{name}")))?;
+    if ds.shape() != shape {
+        return Err(Error::snapshot(
+            path,
+            format!(
+                "/{gname}/{name} has shape {:?}, expected {shape:?}",
+                ds.shape()
+            ),
+        ));
+    }
+    ds.read_raw::<T>()
+        .map_err(|e| Error::snapshot(path, format!("/{gname}/{name}: {e}")))
+}
+
 /// Reads a snapshot, checking every dataset's presence and shape.
 pub fn read(path: &Path) -> Result<Snapshot> {
     hdf5::silence_errors(true);
@@ -222,35 +246,13 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         .map(|s| s.as_str().to_string())
         .map_err(|_| bad("missing dataset /header/problem".into()))?;
     let read_vec = |g: &Group, gname: &str, name: &str, cols: usize| -> Result<Vec<f64>> {
-        let ds = g
-            .dataset(name)
-            .map_err(|_| bad(format!("missing dataset /{gname}/{name}")))?;
-        let want: Vec<usize> = if cols == 1 { vec![n] } else { vec![n, cols] };
-        if ds.shape() != want {
-            return Err(bad(format!(
-                "/{gname}/{name} has shape {:?}, expected {want:?}",
-                ds.shape()
-            )));
-        }
-        ds.read_raw::<f64>()
-            .map_err(|e| bad(format!("/{gname}/{name}: {e}")))
+        let shape: &[usize] = if cols == 1 { &[n] } else { &[n, cols] };
+        read_array(path, g, gname, name, shape)
     };
     let split3 = |flat: Vec<f64>| -> [Vec<f64>; 3] {
         std::array::from_fn(|d| flat.iter().skip(d).step_by(3).cloned().collect())
     };
-    let read_ints = |name: &str| -> Result<Vec<i64>> {
-        let ds = pg
-            .dataset(name)
-            .map_err(|_| bad(format!("missing dataset /particles/{name}")))?;
-        if ds.shape() != vec![n] {
-            return Err(bad(format!(
-                "/particles/{name} has shape {:?}, expected [{n}]",
-                ds.shape()
-            )));
-        }
-        ds.read_raw::<i64>()
-            .map_err(|e| bad(format!("/particles/{name}: {e}")))
-    };
+    let read_ints = |name: &str| read_array::<i64>(path, &pg, "particles", name, &[n]);
     let iorig = read_ints("iorig")?;
     let itype = read_ints("itype")?;
     let mut parts = Particles {

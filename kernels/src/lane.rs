@@ -29,7 +29,6 @@ pub trait Lane:
     fn lt(self, other: Self) -> Self::Mask;
     fn gt(self, other: Self) -> Self::Mask;
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
-    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
     /// `mask ? if_true : if_false`, lane by lane.
     fn select(mask: Self::Mask, if_true: Self, if_false: Self) -> Self;
     fn sqrt(self) -> Self;
@@ -37,11 +36,8 @@ pub trait Lane:
     fn round(self) -> Self;
     fn abs(self) -> Self;
     fn max(self, other: Self) -> Self;
-    fn min(self, other: Self) -> Self;
     /// Sum over lanes, in a fixed order (results never depend on threads).
     fn sum(self) -> f64;
-    /// Maximum over lanes.
-    fn hmax(self) -> f64;
 }
 
 impl Lane for f64 {
@@ -69,10 +65,6 @@ impl Lane for f64 {
         a && b
     }
     #[inline(always)]
-    fn or(a: bool, b: bool) -> bool {
-        a || b
-    }
-    #[inline(always)]
     fn select(mask: bool, if_true: Self, if_false: Self) -> Self {
         if mask {
             if_true
@@ -97,15 +89,7 @@ impl Lane for f64 {
         f64::max(self, other)
     }
     #[inline(always)]
-    fn min(self, other: Self) -> Self {
-        f64::min(self, other)
-    }
-    #[inline(always)]
     fn sum(self) -> f64 {
-        self
-    }
-    #[inline(always)]
-    fn hmax(self) -> f64 {
         self
     }
 }
@@ -136,10 +120,6 @@ impl Lane for f64x8 {
         a & b
     }
     #[inline(always)]
-    fn or(a: f64x8, b: f64x8) -> f64x8 {
-        a | b
-    }
-    #[inline(always)]
     fn select(mask: f64x8, if_true: Self, if_false: Self) -> Self {
         mask.select(if_true, if_false)
     }
@@ -160,19 +140,9 @@ impl Lane for f64x8 {
         f64x8::max(self, other)
     }
     #[inline(always)]
-    fn min(self, other: Self) -> Self {
-        f64x8::min(self, other)
-    }
-    #[inline(always)]
     fn sum(self) -> f64 {
         let a = self.to_array();
         ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]))
-    }
-    #[inline(always)]
-    fn hmax(self) -> f64 {
-        self.to_array()
-            .into_iter()
-            .fold(f64::NEG_INFINITY, f64::max)
     }
 }
 
