@@ -65,7 +65,7 @@ pub fn compute_density<L: Lane>(
 ) -> Result<DensityStats> {
     let groups: Vec<Vec<Converged>> = {
         let parts = &*parts;
-        tree.leaves
+        tree.groups
             .par_iter()
             .map_init(Bump::new, |bump, &g| {
                 bump.reset();
@@ -78,7 +78,7 @@ pub fn compute_density<L: Lane>(
         ..Default::default()
     };
     let mut neighbour_sum = 0usize;
-    for (&g, out) in tree.leaves.iter().zip(&groups) {
+    for (&g, out) in tree.groups.iter().zip(&groups) {
         let node = &tree.nodes[g];
         for (i, c) in (node.start..node.end).zip(out) {
             parts.h[i] = c.h;

@@ -65,7 +65,7 @@ pub fn compute_forces<L: Lane>(
     };
     let groups: Vec<(Vec<ForceOut>, u64)> = {
         let parts = &*parts;
-        tree.leaves
+        tree.groups
             .par_iter()
             .map_init(Bump::new, |bump, &g| {
                 bump.reset();
@@ -75,7 +75,7 @@ pub fn compute_forces<L: Lane>(
     };
     let mut stats = ForceStats::default();
     let evolve_u = evolves_u(&prm.eos);
-    for (&g, (out, pairs)) in tree.leaves.iter().zip(&groups) {
+    for (&g, (out, pairs)) in tree.groups.iter().zip(&groups) {
         stats.pairs += pairs;
         let node = &tree.nodes[g];
         for (i, (a, du)) in (node.start..node.end).zip(out) {

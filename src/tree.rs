@@ -7,8 +7,10 @@ use crate::params::Domain;
 use crate::particles::Particles;
 use rayon::prelude::*;
 
-/// Largest number of particles in a leaf (a group of the pair loops).
-pub const LEAF_SIZE: usize = 32;
+/// Largest number of particles in a leaf: the granularity of the candidate chunks.
+pub const LEAF_SIZE: usize = 16;
+/// Largest number of particles in a group of the pair loops (one candidate gather each).
+pub const GROUP_SIZE: usize = 64;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Node {
@@ -45,6 +47,9 @@ pub struct Tree {
     pub nodes: Vec<Node>,
     /// indices of the leaf nodes, in particle order
     pub leaves: Vec<usize>,
+    /// the groups of the pair loops: the largest nodes of at most GROUP_SIZE particles, in
+    /// particle order (they partition the particles)
+    pub groups: Vec<usize>,
 }
 
 impl Tree {
@@ -53,9 +58,10 @@ impl Tree {
         let mut tree = Tree {
             nodes: Vec::new(),
             leaves: Vec::new(),
+            groups: Vec::new(),
         };
         if !keys.is_empty() {
-            tree.split(keys, 0, keys.len());
+            tree.split(keys, 0, keys.len(), false);
         }
         tree.refresh(parts);
         tree
@@ -63,9 +69,13 @@ impl Tree {
 
     /// Binary radix split: a node's range is cut where the highest differing key bit
     /// flips, so every node is a compact piece of the Z-curve.
-    fn split(&mut self, keys: &[u64], start: usize, end: usize) {
+    fn split(&mut self, keys: &[u64], start: usize, end: usize, in_group: bool) {
         let me = self.nodes.len();
         let leaf = end - start <= LEAF_SIZE;
+        if end - start <= GROUP_SIZE && !in_group {
+            self.groups.push(me);
+        }
+        let in_group = in_group || end - start <= GROUP_SIZE;
         self.nodes.push(Node {
             start,
             end,
@@ -85,8 +95,8 @@ impl Tree {
                 let bit = 63 - diff.leading_zeros();
                 start + keys[start..end].partition_point(|&k| (k >> bit) & 1 == 0)
             };
-            self.split(keys, start, mid);
-            self.split(keys, mid, end);
+            self.split(keys, start, mid, in_group);
+            self.split(keys, mid, end, in_group);
         }
         self.nodes[me].next = self.nodes.len();
     }
@@ -147,7 +157,8 @@ impl Tree {
 #[inline]
 pub fn wrap(d: f64, size: f64, periodic: bool) -> f64 {
     if periodic {
-        d - size * (d / size).round()
+        // multiply by 1/L rather than divide: the reciprocal is hoisted out of the callers' loops
+        d - size * (d * (1.0 / size)).round()
     } else {
         d
     }

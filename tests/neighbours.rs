@@ -26,8 +26,8 @@ fn check_against_brute_force(sim: &mut Simulation) {
     let tree = sim.tree().clone();
     let bump = Bump::new();
     let mut checked = 0usize;
-    for (k, &g) in tree.leaves.iter().enumerate() {
-        if k % 7 != 0 {
+    for (k, &g) in tree.groups.iter().enumerate() {
+        if k % 3 != 0 {
             continue;
         }
         let node = tree.nodes[g];

@@ -8,7 +8,7 @@ use lodestar::snapshot::{self, list_snapshots};
 use std::path::Path;
 
 fn small_sod(dir: &Path, t_end: f64) {
-    let (parts, params) = setup::sod(32, 12, Lattice::Closepacked, 5.0 / 3.0, t_end, 0.02).unwrap();
+    let (parts, params) = setup::sod(32, 16, Lattice::Closepacked, 5.0 / 3.0, t_end, 0.02).unwrap();
     setup::write_setup(dir, parts, params, false).unwrap();
 }
 
