@@ -4,7 +4,7 @@
 //! sums over b with r_ab < 2h_a and writes only its own slots.
 
 use crate::error::{Error, Result};
-use crate::neighbours::{gather, Search};
+use crate::neighbours::{find, CandidateList, Candidates, Search};
 use crate::params::{DensityParams, Domain};
 use crate::particles::Particles;
 use crate::tree::Tree;
@@ -18,7 +18,7 @@ const NEWTON_MAX: usize = 30;
 /// Total evaluations before the iteration is declared failed.
 const ITER_MAX: usize = 200;
 /// Candidate lists cover this factor beyond the current 2h (one Newton step may grow h by 1.2).
-const REACH_MARGIN: f64 = 1.2;
+pub const REACH_MARGIN: f64 = 1.2;
 
 #[derive(Clone, Copy, Debug, Default)]
 struct Converged {
@@ -57,13 +57,16 @@ struct Solve {
 }
 
 /// Solves h–ρ for every particle (starting from the current h) and stores h, ρ, Ω, ∇·v, ∇×v.
+/// Returns the statistics and, per group (in `tree.groups` order), the candidate list that
+/// also covers the force pass's pairs while no h grew by more than [`REACH_MARGIN`].
 pub fn compute_density<L: Lane>(
     parts: &mut Particles,
     tree: &Tree,
     domain: &Domain,
     prm: &DensityParams,
-) -> Result<DensityStats> {
-    let groups: Vec<Vec<Converged>> = {
+) -> Result<(DensityStats, Vec<Option<CandidateList>>)> {
+    let h_before = parts.h.clone();
+    let solved: Vec<(Vec<Converged>, Option<CandidateList>)> = {
         let parts = &*parts;
         tree.groups
             .par_iter()
@@ -78,6 +81,7 @@ pub fn compute_density<L: Lane>(
         ..Default::default()
     };
     let mut neighbour_sum = 0usize;
+    let (groups, mut lists): (Vec<_>, Vec<_>) = solved.into_iter().unzip();
     for (&g, out) in tree.groups.iter().zip(&groups) {
         let node = &tree.nodes[g];
         for (i, c) in (node.start..node.end).zip(out) {
@@ -96,7 +100,15 @@ pub fn compute_density<L: Lane>(
         }
     }
     stats.neighbours_mean = neighbour_sum as f64 / parts.len().max(1) as f64;
-    Ok(stats)
+    let grew_past_margin = parts
+        .h
+        .iter()
+        .zip(&h_before)
+        .any(|(h, h0)| *h > REACH_MARGIN * h0);
+    if grew_past_margin {
+        lists.iter_mut().for_each(|l| *l = None);
+    }
+    Ok((stats, lists))
 }
 
 fn solve_group<L: Lane>(
@@ -106,7 +118,7 @@ fn solve_group<L: Lane>(
     domain: &Domain,
     prm: &DensityParams,
     group: usize,
-) -> Result<Vec<Converged>> {
+) -> Result<(Vec<Converged>, Option<CandidateList>)> {
     let node = &tree.nodes[group];
     let members = node.start..node.end;
     let mut state: Vec<Solve> = members
@@ -121,13 +133,13 @@ fn solve_group<L: Lane>(
         })
         .collect();
     let half_box = domain.size().map(|s| 0.5 * s);
+    let mut first_walk = true;
     loop {
         let h_need = state
             .iter()
             .filter(|s| s.done.is_none())
             .map(|s| s.h)
             .fold(0.0f64, f64::max);
-        let radius = 2.0 * h_need * REACH_MARGIN;
         if domain.periodic {
             // minimum image is exact while the kernel support 2h fits in half the box
             if (0..3).any(|d| 2.0 * h_need >= half_box[d]) {
@@ -137,7 +149,22 @@ fn solve_group<L: Lane>(
                 )));
             }
         }
-        let cands = gather(bump, tree, parts, domain, group, Search::Radius(radius));
+        // the first walk takes the force pass's pairs too (with the margin), so the list can
+        // be kept for it; a walk for a smoothing length that grew beyond it is for this pass only
+        let (list, radius) = if first_walk {
+            let margin = Search::Mutual {
+                margin: REACH_MARGIN,
+            };
+            let radius = 2.0 * REACH_MARGIN * node.hmax.max(h_need);
+            (find(tree, parts, domain, group, margin), radius)
+        } else {
+            let radius = 2.0 * h_need * REACH_MARGIN;
+            (
+                find(tree, parts, domain, group, Search::Radius(radius)),
+                radius,
+            )
+        };
+        let cands = Candidates::build(bump, &list, tree, parts, domain, group);
         let periods = cands.periods(domain, node.half(), radius);
         let mass = cands.field(bump, &parts.mass, 0.0);
         let vel: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.vel[d], 0.0));
@@ -181,8 +208,10 @@ fn solve_group<L: Lane>(
             all_done &= s.done.is_some();
         }
         if all_done {
-            return Ok(state.into_iter().map(|s| s.done.expect("done")).collect());
+            let solved = state.into_iter().map(|s| s.done.expect("done")).collect();
+            return Ok((solved, first_walk.then_some(list)));
         }
+        first_walk = false;
     }
 }
 

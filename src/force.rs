@@ -4,7 +4,7 @@
 //! so the pairwise terms are antisymmetric to round-off and no thread writes another's slot.
 
 use crate::eos::{evolves_u, pressure_sound_speed};
-use crate::neighbours::{gather, Search};
+use crate::neighbours::{gather, CandidateList, Candidates, Search};
 use crate::params::{Domain, RunParams};
 use crate::particles::Particles;
 use crate::tree::Tree;
@@ -47,12 +47,14 @@ pub struct ForceStats {
     pub pairs: u64,
 }
 
-/// Computes dv/dt, du/dt and dα/dt of every particle, given the density pass.
+/// Computes dv/dt, du/dt and dα/dt of every particle, given the density pass and the
+/// candidate lists it kept (per group; `None` walks the tree again).
 pub fn compute_forces<L: Lane>(
     parts: &mut Particles,
     tree: &Tree,
     domain: &Domain,
     prm: &RunParams,
+    lists: &[Option<CandidateList>],
 ) -> ForceStats {
     let th = thermo(parts, prm);
     let diss = Dissipation {
@@ -67,9 +69,14 @@ pub fn compute_forces<L: Lane>(
         let parts = &*parts;
         tree.groups
             .par_iter()
-            .map_init(Bump::new, |bump, &g| {
+            .zip(lists)
+            .map_init(Bump::new, |bump, (&g, list)| {
                 bump.reset();
-                force_group::<L>(bump, parts, &th, tree, domain, &diss, g)
+                let cands = match list {
+                    Some(list) => Candidates::build(bump, list, tree, parts, domain, g),
+                    None => gather(bump, tree, parts, domain, g, Search::Mutual { margin: 1.0 }),
+                };
+                force_group::<L>(bump, &cands, parts, &th, tree, domain, &diss, g)
             })
             .collect()
     };
@@ -101,8 +108,10 @@ pub fn compute_forces<L: Lane>(
     stats
 }
 
-fn force_group<L: Lane>(
-    bump: &Bump,
+#[allow(clippy::too_many_arguments)]
+fn force_group<'b, L: Lane>(
+    bump: &'b Bump,
+    cands: &Candidates<'b>,
     parts: &Particles,
     th: &Thermo,
     tree: &Tree,
@@ -111,7 +120,6 @@ fn force_group<L: Lane>(
     group: usize,
 ) -> (Vec<ForceOut>, u64) {
     let node = &tree.nodes[group];
-    let cands = gather(bump, tree, parts, domain, group, Search::Mutual);
     let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
     let mass = cands.field(bump, &parts.mass, 0.0);
     let vel: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.vel[d], 0.0));

@@ -1,7 +1,8 @@
-//! Neighbour candidates of a particle group, gathered by one tree walk into a contiguous
-//! SoA cache (a bump arena reset per group): positions relative to the group centre,
-//! already shifted to the nearest periodic image, padded to whole SIMD batches with
-//! far-away dummies whose kernel terms vanish.
+//! Neighbour candidates of a particle group. One tree walk ([`find`]) gives a candidate
+//! list, kept from the density pass for the force pass of the same evaluation; from it
+//! [`Candidates::build`] fills a contiguous SoA cache in a bump arena reset per group:
+//! positions relative to the group centre, shifted to the nearest periodic image, in chunks
+//! (one per source leaf) padded to whole SIMD batches with massless far-away dummies.
 
 use crate::params::Domain;
 use crate::particles::Particles;
@@ -18,8 +19,70 @@ const FAR: f64 = 1e30;
 pub enum Search {
     /// every b within `radius` of some particle of the group (gather loops: 2h_a)
     Radius(f64),
-    /// every b with r_ab < 2 max(h_a, h_b) for some a of the group (force loops)
-    Mutual,
+    /// every b with r_ab < margin · 2 max(h_a, h_b) for some a of the group (force loops;
+    /// a margin > 1 lets the density pass's list serve the force pass after h changes)
+    Mutual { margin: f64 },
+}
+
+/// The candidates of one group, as particle indices in runs of one source leaf each.
+#[derive(Clone, Debug, Default)]
+pub struct CandidateList {
+    pub idx: Vec<usize>,
+    /// end of each source leaf's run in `idx`
+    pub run_ends: Vec<usize>,
+}
+
+/// Walks the tree once for the group held by node `group`: every particle that may pair
+/// with one of the group's under `search`, tested against the group's box.
+pub fn find(
+    tree: &Tree,
+    parts: &Particles,
+    domain: &Domain,
+    group: usize,
+    search: Search,
+) -> CandidateList {
+    let g = &tree.nodes[group];
+    let (gc, gh) = (g.centre(), g.half());
+    let size = domain.size();
+    let reach = |hmax: f64| match search {
+        Search::Radius(r) => r,
+        Search::Mutual { margin } => 2.0 * margin * g.hmax.max(hmax),
+    };
+    let mut list = CandidateList::default();
+    let mut node = 0;
+    while node < tree.nodes.len() {
+        let n = &tree.nodes[node];
+        let r = reach(n.hmax);
+        if box_gap2(gc, gh, n.centre(), n.half(), domain) >= r * r {
+            node = n.next;
+            continue;
+        }
+        if !n.leaf {
+            node += 1;
+            continue;
+        }
+        let before = list.idx.len();
+        for j in n.start..n.end {
+            // the image nearest the group centre gives the exact distance to the group box
+            let mut gap2 = 0.0;
+            for d in 0..3 {
+                let rel = wrap(parts.pos[d][j] - gc[d], size[d], domain.periodic);
+                let sep = rel.abs() - gh[d];
+                if sep > 0.0 {
+                    gap2 += sep * sep;
+                }
+            }
+            let rj = reach(parts.h[j]);
+            if gap2 < rj * rj {
+                list.idx.push(j);
+            }
+        }
+        if list.idx.len() > before {
+            list.run_ends.push(list.idx.len());
+        }
+        node = n.next;
+    }
+    list
 }
 
 /// A run of candidates from one source leaf, padded to whole SIMD batches, with its box
@@ -122,7 +185,7 @@ impl<'b> Candidates<'b> {
     }
 }
 
-/// Walks the tree once for the group held by leaf node `group`.
+/// The cache of a group's candidates, filled from [`find`].
 pub fn gather<'b>(
     bump: &'b Bump,
     tree: &Tree,
@@ -131,69 +194,52 @@ pub fn gather<'b>(
     group: usize,
     search: Search,
 ) -> Candidates<'b> {
-    let g = &tree.nodes[group];
-    let (gc, gh) = (g.centre(), g.half());
-    let size = domain.size();
-    let reach = |hmax: f64| match search {
-        Search::Radius(r) => r,
-        Search::Mutual => 2.0 * g.hmax.max(hmax),
-    };
-    let mut c = Candidates {
-        idx: BVec::new_in(bump),
-        pos: std::array::from_fn(|_| BVec::new_in(bump)),
-        real: BVec::new_in(bump),
-        chunks: BVec::new_in(bump),
-        centre: gc,
-        count: 0,
-    };
-    let mut node = 0;
-    while node < tree.nodes.len() {
-        let n = &tree.nodes[node];
-        let r = reach(n.hmax);
-        let nc = n.centre();
-        if box_gap2(gc, gh, nc, n.half(), domain) >= r * r {
-            node = n.next;
-            continue;
-        }
-        if !n.leaf {
-            node += 1;
-            continue;
-        }
-        let mut chunk = Chunk {
-            start: c.idx.len(),
-            end: 0,
-            lo: [f64::INFINITY; 3],
-            hi: [f64::NEG_INFINITY; 3],
-            hmax: 0.0,
+    let list = find(tree, parts, domain, group, search);
+    Candidates::build(bump, &list, tree, parts, domain, group)
+}
+
+impl<'b> Candidates<'b> {
+    /// Fills the cache from a candidate list at the particles' current positions and h.
+    pub fn build(
+        bump: &'b Bump,
+        list: &CandidateList,
+        tree: &Tree,
+        parts: &Particles,
+        domain: &Domain,
+        group: usize,
+    ) -> Candidates<'b> {
+        let gc = tree.nodes[group].centre();
+        let size = domain.size();
+        let padded = list.idx.len() + list.run_ends.len() * (Simd::WIDTH - 1);
+        let mut c = Candidates {
+            idx: BVec::with_capacity_in(padded, bump),
+            pos: std::array::from_fn(|_| BVec::with_capacity_in(padded, bump)),
+            real: BVec::with_capacity_in(padded, bump),
+            chunks: BVec::with_capacity_in(list.run_ends.len(), bump),
+            centre: gc,
+            count: list.idx.len(),
         };
-        for j in n.start..n.end {
-            // the image nearest the group centre: exact for the box test below; the pair
-            // loops take the minimum image of every pair again
-            let rel: [f64; 3] =
-                std::array::from_fn(|d| wrap(parts.pos[d][j] - gc[d], size[d], domain.periodic));
-            let mut gap2 = 0.0;
-            for d in 0..3 {
-                let sep = rel[d].abs() - gh[d];
-                if sep > 0.0 {
-                    gap2 += sep * sep;
-                }
-            }
-            let rj = reach(parts.h[j]);
-            if gap2 < rj * rj {
+        let mut run_start = 0;
+        for &run_end in &list.run_ends {
+            let mut chunk = Chunk {
+                start: c.idx.len(),
+                end: 0,
+                lo: [f64::INFINITY; 3],
+                hi: [f64::NEG_INFINITY; 3],
+                hmax: 0.0,
+            };
+            for &j in &list.idx[run_start..run_end] {
                 c.idx.push(j);
                 c.real.push(true);
                 for d in 0..3 {
-                    c.pos[d].push(rel[d]);
-                    chunk.lo[d] = chunk.lo[d].min(rel[d]);
-                    chunk.hi[d] = chunk.hi[d].max(rel[d]);
+                    let rel = wrap(parts.pos[d][j] - gc[d], size[d], domain.periodic);
+                    c.pos[d].push(rel);
+                    chunk.lo[d] = chunk.lo[d].min(rel);
+                    chunk.hi[d] = chunk.hi[d].max(rel);
                 }
                 chunk.hmax = chunk.hmax.max(parts.h[j]);
             }
-        }
-        let kept = c.idx.len() - chunk.start;
-        if kept > 0 {
-            c.count += kept;
-            let last = *c.idx.last().expect("kept > 0");
+            let last = list.idx[run_end - 1];
             while !(c.idx.len() - chunk.start).is_multiple_of(Simd::WIDTH) {
                 c.idx.push(last);
                 c.real.push(false);
@@ -203,8 +249,8 @@ pub fn gather<'b>(
             }
             chunk.end = c.idx.len();
             c.chunks.push(chunk);
+            run_start = run_end;
         }
-        node = n.next;
+        c
     }
-    c
 }

@@ -58,7 +58,7 @@ fn evaluate(
     tree.refresh(parts);
     let t1 = Instant::now();
     let domain = &params.domain;
-    let stats = match kernels {
+    let (stats, lists) = match kernels {
         KernelPath::Simd => compute_density::<Simd>(parts, tree, domain, &params.density)?,
         KernelPath::Scalar => compute_density::<f64>(parts, tree, domain, &params.density)?,
     };
@@ -66,8 +66,8 @@ fn evaluate(
     tree.refresh(parts);
     let t3 = Instant::now();
     let fs: ForceStats = match kernels {
-        KernelPath::Simd => compute_forces::<Simd>(parts, tree, domain, params),
-        KernelPath::Scalar => compute_forces::<f64>(parts, tree, domain, params),
+        KernelPath::Simd => compute_forces::<Simd>(parts, tree, domain, params, &lists),
+        KernelPath::Scalar => compute_forces::<f64>(parts, tree, domain, params, &lists),
     };
     let t4 = Instant::now();
     counters.evaluations += 1;

@@ -31,7 +31,7 @@ fn check_against_brute_force(sim: &mut Simulation) {
             continue;
         }
         let node = tree.nodes[g];
-        let mutual = gather(&bump, &tree, p, &d, g, Search::Mutual);
+        let mutual = gather(&bump, &tree, p, &d, g, Search::Mutual { margin: 1.0 });
         let hmax = (node.start..node.end).map(|i| p.h[i]).fold(0.0, f64::max);
         let radial = gather(&bump, &tree, p, &d, g, Search::Radius(2.0 * hmax));
         let mut m: Vec<usize> = mutual.indices().collect();
