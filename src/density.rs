@@ -181,7 +181,11 @@ fn solve_group<L: Lane>(
                 let va = va.map(L::splat);
                 let mut acc = DensitySums::<L>::default();
                 let reach2 = 4.0 * h * h;
-                for chunk in cands.chunks.iter().filter(|c| c.gap2(xa_rel) < reach2) {
+                for chunk in cands
+                    .chunks
+                    .iter()
+                    .filter(|c| c.gap2(xa_rel, &periods) < reach2)
+                {
                     for c in (chunk.start..chunk.end).step_by(L::WIDTH) {
                         let d = std::array::from_fn(|k| {
                             min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])

@@ -151,7 +151,7 @@ fn force_group<'b, L: Lane>(
             let batches = cands
                 .chunks
                 .iter()
-                .filter(|ch| ch.gap2(xa_rel) < 4.0 * h_a.max(ch.hmax).powi(2))
+                .filter(|ch| ch.gap2(xa_rel, &periods) < 4.0 * h_a.max(ch.hmax).powi(2))
                 .flat_map(|ch| (ch.start..ch.end).step_by(L::WIDTH));
             for c in batches {
                 let d = std::array::from_fn(|k| {

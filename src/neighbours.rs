@@ -98,12 +98,19 @@ pub struct Chunk {
 }
 
 impl Chunk {
-    /// Squared distance from point `x` (relative to the group centre) to the chunk's box.
+    /// Squared distance from point `x` (relative to the group centre) to the chunk's box,
+    /// through the periodic boundary along the axes where `periods` says a pair can wrap.
     #[inline]
-    pub fn gap2(&self, x: [f64; 3]) -> f64 {
+    pub fn gap2(&self, x: [f64; 3], periods: &[Option<(f64, f64)>; 3]) -> f64 {
         let mut g2 = 0.0;
         for d in 0..3 {
-            let sep = (self.lo[d] - x[d]).max(x[d] - self.hi[d]);
+            let sep = match periods[d] {
+                Some((size, inv)) => {
+                    let off = x[d] - 0.5 * (self.lo[d] + self.hi[d]);
+                    (off - size * (off * inv).round()).abs() - 0.5 * (self.hi[d] - self.lo[d])
+                }
+                None => (self.lo[d] - x[d]).max(x[d] - self.hi[d]),
+            };
             if sep > 0.0 {
                 g2 += sep * sep;
             }

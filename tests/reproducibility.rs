@@ -1,5 +1,6 @@
 //! Results do not depend on the thread count, and a resumed run equals an uninterrupted one
 //! bit for bit (issue: parallelism and determinism; files).
+#![allow(clippy::needless_range_loop)]
 
 use lodestar::params::RunParams;
 use lodestar::setup::{self, Lattice};
@@ -44,6 +45,23 @@ fn one_and_two_threads_give_identical_snapshots() {
     run_with_threads(a.path(), 1, false);
     run_with_threads(b.path(), 2, false);
     assert_same_run(a.path(), b.path());
+    // and the slab (periodic, thinner than a group's reach) conserves momentum to round-off
+    let last = list_snapshots(a.path()).unwrap().pop().unwrap().1;
+    let p = snapshot::read(&last).unwrap().parts;
+    let mut total = [0.0f64; 3];
+    let mut scale = 0.0;
+    for i in 0..p.len() {
+        for d in 0..3 {
+            total[d] += p.mass[i] * p.vel[d][i];
+            scale += (p.mass[i] * p.vel[d][i]).abs();
+        }
+    }
+    for t in total {
+        assert!(
+            t.abs() < 1e-13 * scale,
+            "momentum {total:?} against Σm|v| = {scale}"
+        );
+    }
 }
 
 #[test]
