@@ -237,8 +237,7 @@ fn execute(cli: Cli) -> Result<()> {
             output,
         } => {
             let snap = snapshot::read(&path)?;
-            let gamma = read_gamma(&path)?;
-            lodestar::plot::profile(&snap, gamma, quantity, &output)?;
+            lodestar::plot::profile(&snap, quantity, &output)?;
             println!("{}", output.display());
         }
         Command::Bench {
@@ -267,14 +266,6 @@ fn execute(cli: Cli) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// γ from a snapshot's header.
-fn read_gamma(path: &std::path::Path) -> Result<f64> {
-    let file = hdf5::File::open(path).map_err(|e| Error::snapshot(path, e))?;
-    file.dataset("header/gamma")
-        .and_then(|d| d.read_scalar::<f64>())
-        .map_err(|_| Error::snapshot(path, "missing dataset /header/gamma"))
 }
 
 fn main() -> ExitCode {

@@ -3,7 +3,6 @@
 use crate::analysis::riemann;
 use crate::eos::pressure_sound_speed;
 use crate::error::{Error, Result};
-use crate::params::{EosKind, EosParams};
 use crate::snapshot::Snapshot;
 use plotters::prelude::*;
 use std::path::Path;
@@ -29,14 +28,10 @@ impl ProfileQuantity {
 }
 
 /// Plots `quantity` against x for every particle; for a Sod snapshot also the exact solution.
-pub fn profile(snap: &Snapshot, gamma: f64, quantity: ProfileQuantity, out: &Path) -> Result<()> {
+pub fn profile(snap: &Snapshot, quantity: ProfileQuantity, out: &Path) -> Result<()> {
     let p = &snap.parts;
-    let eos = EosParams {
-        kind: EosKind::Adiabatic,
-        gamma,
-        rho_c1: 0.0,
-        rho_c2: 0.0,
-    };
+    let eos = snap.eos;
+    let gamma = eos.gamma;
     let value = |i: usize| match quantity {
         ProfileQuantity::Density => p.rho[i],
         ProfileQuantity::Pressure => pressure_sound_speed(&eos, p.rho[i], p.u[i]).0,

@@ -4,7 +4,7 @@
 
 use crate::eos::ieos;
 use crate::error::{Error, Result};
-use crate::params::RunParams;
+use crate::params::{EosKind, EosParams, RunParams};
 use crate::particles::Particles;
 use hdf5::types::VarLenUnicode;
 use hdf5::{File, Group, H5Type};
@@ -36,6 +36,8 @@ pub struct Snapshot {
     pub parts: Particles,
     pub state: IntegratorState,
     pub problem: String,
+    /// the equation of state the run used (from the header)
+    pub eos: EosParams,
 }
 
 /// `DIR/snap_NNNNN.h5`.
@@ -141,6 +143,8 @@ fn write_file(
     scalar(&hdr, "hfact", params.density.hfact)?;
     scalar(&hdr, "gamma", params.eos.gamma)?;
     scalar(&hdr, "ieos", ieos(&params.eos))?;
+    scalar(&hdr, "rho_c1", params.eos.rho_c1)?;
+    scalar(&hdr, "rho_c2", params.eos.rho_c2)?;
     scalar(&hdr, "nparttot", p.len() as i64)?;
     scalar(&hdr, "nptmass", 0i32)?;
     scalar(&hdr, "ntypes", 8i32)?;
@@ -289,9 +293,26 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         dt_next: get_scalar(&ig, "integrator", "dt_next")?,
         have_derivatives: get_scalar(&ig, "integrator", "have_derivatives")? != 0.0,
     };
+    let kind = match get_scalar(&hdr, "header", "ieos")? as i32 {
+        1 => EosKind::Isothermal,
+        2 => EosKind::Adiabatic,
+        8 => EosKind::Barotropic,
+        other => {
+            return Err(bad(format!(
+                "/header/ieos = {other} is not an EOS Lodestar knows"
+            )))
+        }
+    };
+    let eos = EosParams {
+        kind,
+        gamma: get_scalar(&hdr, "header", "gamma")?,
+        rho_c1: get_scalar(&hdr, "header", "rho_c1")?,
+        rho_c2: get_scalar(&hdr, "header", "rho_c2")?,
+    };
     Ok(Snapshot {
         parts,
         state,
         problem,
+        eos,
     })
 }

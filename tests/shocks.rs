@@ -81,6 +81,17 @@ fn h1_sod_shock_tube_matches_the_exact_solution() {
     let (x1, r1) = prof[k];
     let x_shock = x0 + (mid - r0) * (x1 - x0) / (r1 - r0);
     let x_exact = exact.right_shock_speed() * t;
+    let mut momentum = [0.0f64; 3];
+    let mut scale = 0.0;
+    for i in 0..p.len() {
+        for d in 0..3 {
+            momentum[d] += p.mass[i] * p.vel[d][i];
+            scale += (p.mass[i] * p.vel[d][i]).abs();
+        }
+    }
+    let p_rel = momentum.iter().fold(0.0f64, |m, v| m.max(v.abs())) / scale;
+    println!("Sod momentum |P|/Σm|v| = {p_rel:.2e}");
+    assert!(p_rel < 1e-12, "momentum {momentum:?}");
     println!(
         "Sod nx={nx}: L1(rho) = {l1:.4e}; rho*L {rho_l:.5} ({:.5}), rho*R {rho_r:.5} ({:.5}), P* {p_star:.5} ({:.5}), v* {v_star:.5} ({:.5}); shock {x_shock:.5} ({x_exact:.5}), {:.2} dx_R",
         star_l.rho, star_r.rho, exact.p_star, exact.v_star, (x_shock - x_exact).abs() / dx_r
