@@ -180,12 +180,7 @@ fn solve_group<L: Lane>(
                 let xa = xa_rel.map(L::splat);
                 let va = va.map(L::splat);
                 let mut acc = DensitySums::<L>::default();
-                let reach2 = 4.0 * h * h;
-                for chunk in cands
-                    .chunks
-                    .iter()
-                    .filter(|c| c.gap2(xa_rel, &periods) < reach2)
-                {
+                cands.for_each_reachable(xa_rel, h, false, &periods, |chunk| {
                     for c in (chunk.start..chunk.end).step_by(L::WIDTH) {
                         let d = std::array::from_fn(|k| {
                             min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
@@ -193,7 +188,7 @@ fn solve_group<L: Lane>(
                         let dv = std::array::from_fn(|k| va[k] - L::load(vel[k], c));
                         acc.add(d, dv, L::load(mass, c), h_inv);
                     }
-                }
+                });
                 acc.finish(h)
             };
             while 2.0 * s.h <= radius {

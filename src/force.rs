@@ -148,29 +148,26 @@ fn force_group<'b, L: Lane>(
             };
             let mut acc = HydroAcc::<L>::default();
             let h_a = parts.h[i];
-            let batches = cands
-                .chunks
-                .iter()
-                .filter(|ch| ch.gap2(xa_rel, &periods) < 4.0 * h_a.max(ch.hmax).powi(2))
-                .flat_map(|ch| (ch.start..ch.end).step_by(L::WIDTH));
-            for c in batches {
-                let d = std::array::from_fn(|k| {
-                    min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
-                });
-                let b_side = HydroSide {
-                    v: std::array::from_fn(|k| L::load(vel[k], c)),
-                    h_inv: L::load(h_inv, c),
-                    p_term: L::load(p_term, c),
-                    omega_inv: L::load(omega_inv, c),
-                    rho: L::load(rho, c),
-                    pressure: L::load(pressure, c),
-                    c_sig: L::load(c_sig, c),
-                    alpha: L::load(alpha, c),
-                    u: L::load(u, c),
-                };
-                let k = PairKernel::new(d, a_side.h_inv, b_side.h_inv);
-                hydro_pair(&k, L::load(mass, c), &a_side, &b_side, diss, &mut acc);
-            }
+            cands.for_each_reachable(xa_rel, h_a, true, &periods, |ch| {
+                for c in (ch.start..ch.end).step_by(L::WIDTH) {
+                    let d = std::array::from_fn(|k| {
+                        min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
+                    });
+                    let b_side = HydroSide {
+                        v: std::array::from_fn(|k| L::load(vel[k], c)),
+                        h_inv: L::load(h_inv, c),
+                        p_term: L::load(p_term, c),
+                        omega_inv: L::load(omega_inv, c),
+                        rho: L::load(rho, c),
+                        pressure: L::load(pressure, c),
+                        c_sig: L::load(c_sig, c),
+                        alpha: L::load(alpha, c),
+                        u: L::load(u, c),
+                    };
+                    let k = PairKernel::new(d, a_side.h_inv, b_side.h_inv);
+                    hydro_pair(&k, L::load(mass, c), &a_side, &b_side, diss, &mut acc);
+                }
+            });
             (acc.a.map(|x| x.sum()), acc.du.sum())
         })
         .collect();

@@ -9,7 +9,7 @@ use crate::particles::Particles;
 use crate::tree::{box_gap2, wrap, Tree};
 use bumpalo::collections::Vec as BVec;
 use bumpalo::Bump;
-use lodestar_kernels::{Lane, Simd};
+use lodestar_kernels::{min_image, Lane, Simd};
 
 /// Position given to padding lanes: every kernel of a real particle is zero there.
 const FAR: f64 = 1e30;
@@ -86,7 +86,8 @@ pub fn find(
 }
 
 /// A run of candidates from one source leaf, padded to whole SIMD batches, with its box
-/// (relative to the group centre) so a loop can skip it for particles it cannot reach.
+/// (relative to the group centre) so a loop can skip it for particles it cannot reach
+/// ([`Candidates::for_each_reachable`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Chunk {
     /// range in the padded cache
@@ -97,28 +98,6 @@ pub struct Chunk {
     pub hmax: f64,
 }
 
-impl Chunk {
-    /// Squared distance from point `x` (relative to the group centre) to the chunk's box,
-    /// through the periodic boundary along the axes where `periods` says a pair can wrap.
-    #[inline]
-    pub fn gap2(&self, x: [f64; 3], periods: &[Option<(f64, f64)>; 3]) -> f64 {
-        let mut g2 = 0.0;
-        for d in 0..3 {
-            let sep = match periods[d] {
-                Some((size, inv)) => {
-                    let off = x[d] - 0.5 * (self.lo[d] + self.hi[d]);
-                    (off - size * (off * inv).round()).abs() - 0.5 * (self.hi[d] - self.lo[d])
-                }
-                None => (self.lo[d] - x[d]).max(x[d] - self.hi[d]),
-            };
-            if sep > 0.0 {
-                g2 += sep * sep;
-            }
-        }
-        g2
-    }
-}
-
 pub struct Candidates<'b> {
     /// particle index of every cache slot (padding slots repeat the last real index)
     pub idx: BVec<'b, usize>,
@@ -127,6 +106,11 @@ pub struct Candidates<'b> {
     /// whether a slot holds a real particle
     real: BVec<'b, bool>,
     pub chunks: BVec<'b, Chunk>,
+    /// the chunks' boxes as SoA (centre, half-width, h_max), padded to whole SIMD batches
+    /// with boxes nothing reaches, for testing a particle against 8 chunks at once
+    chunk_centre: [BVec<'b, f64>; 3],
+    chunk_half: [BVec<'b, f64>; 3],
+    chunk_hmax: BVec<'b, f64>,
     /// the group's centre
     pub centre: [f64; 3],
     /// real candidates (without padding)
@@ -223,6 +207,9 @@ impl<'b> Candidates<'b> {
             pos: std::array::from_fn(|_| BVec::with_capacity_in(padded, bump)),
             real: BVec::with_capacity_in(padded, bump),
             chunks: BVec::with_capacity_in(list.run_ends.len(), bump),
+            chunk_centre: std::array::from_fn(|_| BVec::new_in(bump)),
+            chunk_half: std::array::from_fn(|_| BVec::new_in(bump)),
+            chunk_hmax: BVec::new_in(bump),
             centre: gc,
             count: list.idx.len(),
         };
@@ -255,9 +242,58 @@ impl<'b> Candidates<'b> {
                 }
             }
             chunk.end = c.idx.len();
+            for d in 0..3 {
+                c.chunk_centre[d].push(0.5 * (chunk.lo[d] + chunk.hi[d]));
+                c.chunk_half[d].push(0.5 * (chunk.hi[d] - chunk.lo[d]));
+            }
+            c.chunk_hmax.push(chunk.hmax);
             c.chunks.push(chunk);
             run_start = run_end;
         }
+        while !c.chunk_hmax.len().is_multiple_of(Simd::WIDTH) {
+            for d in 0..3 {
+                c.chunk_centre[d].push(FAR);
+                c.chunk_half[d].push(0.0);
+            }
+            c.chunk_hmax.push(0.0);
+        }
         c
+    }
+
+    /// Calls `visit` with every chunk that a particle at `x` (relative to the group centre)
+    /// with smoothing length `h` can reach: within 2h, or within 2 max(h, h_chunk) when
+    /// `mutual`. Boxes are tested a SIMD batch of chunks at a time, through the periodic
+    /// boundary along the axes of `periods`.
+    #[inline]
+    pub fn for_each_reachable(
+        &self,
+        x: [f64; 3],
+        h: f64,
+        mutual: bool,
+        periods: &[Option<(f64, f64)>; 3],
+        mut visit: impl FnMut(&Chunk),
+    ) {
+        let zero = Simd::splat(0.0);
+        let two_h = Simd::splat(2.0 * h);
+        for base in (0..self.chunk_hmax.len()).step_by(Simd::WIDTH) {
+            let mut gap2 = zero;
+            for d in 0..3 {
+                let off = Simd::splat(x[d]) - Simd::load(&self.chunk_centre[d], base);
+                let sep = min_image(off, periods[d]).abs() - Simd::load(&self.chunk_half[d], base);
+                let sep = sep.max(zero);
+                gap2 += sep * sep;
+            }
+            let reach = if mutual {
+                two_h.max(Simd::splat(2.0) * Simd::load(&self.chunk_hmax, base))
+            } else {
+                two_h
+            };
+            let mut bits = Simd::bitmask(gap2.lt(reach * reach));
+            while bits != 0 {
+                let k = bits.trailing_zeros() as usize;
+                visit(&self.chunks[base + k]);
+                bits &= bits - 1;
+            }
+        }
     }
 }

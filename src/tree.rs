@@ -10,7 +10,7 @@ use rayon::prelude::*;
 /// Largest number of particles in a leaf: the granularity of the candidate chunks.
 pub const LEAF_SIZE: usize = 16;
 /// Largest number of particles in a group of the pair loops (one candidate gather each).
-pub const GROUP_SIZE: usize = 64;
+pub const GROUP_SIZE: usize = 128;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Node {

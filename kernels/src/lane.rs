@@ -36,6 +36,8 @@ pub trait Lane:
     fn round(self) -> Self;
     fn abs(self) -> Self;
     fn max(self, other: Self) -> Self;
+    /// One bit per lane, set where `mask` holds (lane 0 in bit 0).
+    fn bitmask(mask: Self::Mask) -> u32;
     /// Sum over lanes, in a fixed order (results never depend on threads).
     fn sum(self) -> f64;
 }
@@ -89,6 +91,10 @@ impl Lane for f64 {
         f64::max(self, other)
     }
     #[inline(always)]
+    fn bitmask(mask: bool) -> u32 {
+        u32::from(mask)
+    }
+    #[inline(always)]
     fn sum(self) -> f64 {
         self
     }
@@ -138,6 +144,10 @@ impl Lane for f64x8 {
     #[inline(always)]
     fn max(self, other: Self) -> Self {
         f64x8::max(self, other)
+    }
+    #[inline(always)]
+    fn bitmask(mask: f64x8) -> u32 {
+        mask.to_bitmask()
     }
     #[inline(always)]
     fn sum(self) -> f64 {
