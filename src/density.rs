@@ -166,8 +166,8 @@ fn solve_group<L: Lane>(
         };
         let cands = Candidates::build(bump, &list, tree, parts, domain, group);
         let periods = cands.periods(domain, node.half(), radius);
-        let mass = cands.field(bump, &parts.mass, 0.0);
-        let vel: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.vel[d], 0.0));
+        let mass = cands.masses(bump, &parts.mass);
+        let vel: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.vel[d]));
         let mut all_done = true;
         for (s, i) in state.iter_mut().zip(members.clone()) {
             if s.done.is_some() {

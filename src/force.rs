@@ -121,16 +121,16 @@ fn force_group<'b, L: Lane>(
 ) -> (Vec<ForceOut>, u64) {
     let node = &tree.nodes[group];
     let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
-    let mass = cands.field(bump, &parts.mass, 0.0);
-    let vel: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.vel[d], 0.0));
-    let h_inv = cands.field(bump, &th.h_inv, 1.0);
-    let p_term = cands.field(bump, &th.p_term, 0.0);
-    let omega_inv = cands.field(bump, &th.omega_inv, 1.0);
-    let rho = cands.field(bump, &parts.rho, 1.0);
-    let pressure = cands.field(bump, &th.pressure, 0.0);
-    let c_sig = cands.field(bump, &th.c_sound, 0.0);
-    let alpha = cands.field(bump, &parts.alpha, 0.0);
-    let u = cands.field(bump, &parts.u, 0.0);
+    let mass = cands.masses(bump, &parts.mass);
+    let vel: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.vel[d]));
+    let h_inv = cands.field(bump, &th.h_inv);
+    let p_term = cands.field(bump, &th.p_term);
+    let omega_inv = cands.field(bump, &th.omega_inv);
+    let rho = cands.field(bump, &parts.rho);
+    let pressure = cands.field(bump, &th.pressure);
+    let c_sig = cands.field(bump, &th.c_sound);
+    let alpha = cands.field(bump, &parts.alpha);
+    let u = cands.field(bump, &parts.u);
     let out = (node.start..node.end)
         .map(|i| {
             let xa_rel = cands.relative(parts, domain, i);

@@ -132,10 +132,18 @@ impl<'b> Candidates<'b> {
         self.pos[0].len()
     }
 
-    /// Gathers one per-particle field into the cache, `pad` in the padding slots.
-    pub fn field(&self, bump: &'b Bump, src: &[f64], pad: f64) -> &'b [f64] {
+    /// Gathers one per-particle field into the cache. Padding slots repeat a real
+    /// particle's value: finite, and multiplied by the zero mass of [`Candidates::masses`].
+    pub fn field(&self, bump: &'b Bump, src: &[f64]) -> &'b [f64] {
+        let idx = &self.idx[..];
+        bump.alloc_slice_fill_with(idx.len(), |k| src[idx[k]])
+    }
+
+    /// The candidates' masses, zero in the padding slots: every pair term carries m_b, so
+    /// padding lanes contribute nothing wherever their (far, or wrapped) positions land.
+    pub fn masses(&self, bump: &'b Bump, mass: &[f64]) -> &'b [f64] {
         let (idx, real) = (&self.idx[..], &self.real[..]);
-        bump.alloc_slice_fill_with(idx.len(), |k| if real[k] { src[idx[k]] } else { pad })
+        bump.alloc_slice_fill_with(idx.len(), |k| if real[k] { mass[idx[k]] } else { 0.0 })
     }
 
     /// Real candidate indices.
