@@ -21,9 +21,9 @@ pub fn f_and_df<L: Lane>(q: L) -> (L, L) {
     let one = L::splat(1.0);
     let two = L::splat(2.0);
     let q2 = q * q;
-    // inner branch 0 ≤ q < 1
-    let f_in = one - L::splat(1.5) * q2 + L::splat(0.75) * q2 * q;
-    let df_in = L::splat(-3.0) * q + L::splat(2.25) * q2;
+    // inner branch 0 ≤ q < 1, in Horner form: 1 + q²(−3/2 + 3q/4), q(−3 + 9q/4)
+    let f_in = q2.mul_add(q.mul_add(L::splat(0.75), L::splat(-1.5)), one);
+    let df_in = q * q.mul_add(L::splat(2.25), L::splat(-3.0));
     // outer branch 1 ≤ q < 2
     let t = (two - q).max(L::splat(0.0));
     let t2 = t * t;

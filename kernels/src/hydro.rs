@@ -53,18 +53,18 @@ impl<L: Lane> DensitySums<L> {
     /// Adds a batch of pairs: separations d = r_a − r_b, velocity differences v_ab, masses.
     #[inline(always)]
     pub fn add(&mut self, d: [L; 3], dv: [L; 3], mb: L, h_inv: L) {
-        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let r2 = dot(d, d);
         let r = r2.sqrt();
         let q = r * h_inv;
         let (f, df) = f_and_df(q);
         let rinv = L::splat(1.0) / r.max(L::splat(1e-300));
         let mdf_r = mb * df * rinv;
-        self.rho += mb * f;
-        self.dwdh += mb * (L::splat(3.0) * f + q * df);
-        self.divv += mdf_r * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
-        self.curlv[0] += mdf_r * (dv[1] * d[2] - dv[2] * d[1]);
-        self.curlv[1] += mdf_r * (dv[2] * d[0] - dv[0] * d[2]);
-        self.curlv[2] += mdf_r * (dv[0] * d[1] - dv[1] * d[0]);
+        self.rho = mb.mul_add(f, self.rho);
+        self.dwdh = mb.mul_add(q.mul_add(df, L::splat(3.0) * f), self.dwdh);
+        self.divv = mdf_r.mul_add(dot(dv, d), self.divv);
+        self.curlv[0] = mdf_r.mul_add(dv[1].mul_add(d[2], -(dv[2] * d[1])), self.curlv[0]);
+        self.curlv[1] = mdf_r.mul_add(dv[2].mul_add(d[0], -(dv[0] * d[2])), self.curlv[1]);
+        self.curlv[2] = mdf_r.mul_add(dv[0].mul_add(d[1], -(dv[1] * d[0])), self.curlv[2]);
         // padding lanes carry no mass
         let inside = L::and(q.lt(L::splat(2.0)), mb.gt(L::splat(0.0)));
         self.count += L::select(inside, L::splat(1.0), L::splat(0.0));
@@ -88,6 +88,12 @@ impl<L: Lane> DensitySums<L> {
     }
 }
 
+/// a·b of two 3-vectors, with fused multiply-adds.
+#[inline(always)]
+pub fn dot<L: Lane>(a: [L; 3], b: [L; 3]) -> L {
+    a[0].mul_add(b[0], a[1].mul_add(b[1], a[2] * b[2]))
+}
+
 /// Geometry and kernel gradients of a batch of pairs, evaluated once and shared by every
 /// force term: r̂_ab, F_ab(h_a) and F_ab(h_b) (spec §1: ∇_a W_ab(h) = r̂ F_ab(h)).
 #[derive(Clone, Copy)]
@@ -103,7 +109,7 @@ pub struct PairKernel<L> {
 impl<L: Lane> PairKernel<L> {
     #[inline(always)]
     pub fn new(d: [L; 3], h_inv_a: L, h_inv_b: L) -> Self {
-        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let r2 = dot(d, d);
         let r = r2.sqrt();
         let rinv = L::splat(1.0) / r.max(L::splat(1e-300));
         Self {
@@ -177,11 +183,11 @@ pub fn hydro_pair<L: Lane>(
     let zero = L::splat(0.0);
     let half = L::splat(0.5);
     let dv = [a.v[0] - b.v[0], a.v[1] - b.v[1], a.v[2] - b.v[2]];
-    let w = dv[0] * k.rhat[0] + dv[1] * k.rhat[1] + dv[2] * k.rhat[2];
+    let w = dot(dv, k.rhat);
     // pressure: −Σ m_b [P_a/(Ω_aρ_a²) F_a + P_b/(Ω_bρ_b²) F_b] r̂
-    let f_pressure = a.p_term * k.grad_a + b.p_term * k.grad_b;
+    let f_pressure = a.p_term.mul_add(k.grad_a, b.p_term * k.grad_b);
     // viscosity, w < 0 only: Π = ᾱ w (2w − v̄_s)/ρ̄, F̄ = ½ [F_a/Ω_a + F_b/Ω_b]
-    let grad_mean = half * (k.grad_a * a.omega_inv + k.grad_b * b.omega_inv);
+    let grad_mean = half * k.grad_a.mul_add(a.omega_inv, k.grad_b * b.omega_inv);
     let rho_mean = half * (a.rho + b.rho);
     let alpha_mean = half * (a.alpha + b.alpha);
     let v_sig = half * (a.c_sig + b.c_sig);
@@ -190,11 +196,11 @@ pub fn hydro_pair<L: Lane>(
         alpha_mean * w * (L::splat(2.0) * w - v_sig) / rho_mean,
         zero,
     );
-    let f_total = mb * (f_pressure + pi_visc * grad_mean);
-    acc.a[0] -= f_total * k.rhat[0];
-    acc.a[1] -= f_total * k.rhat[1];
-    acc.a[2] -= f_total * k.rhat[2];
-    let mut du = mb * (a.p_term * w * k.grad_a + half * pi_visc * w * grad_mean);
+    let f_total = mb * pi_visc.mul_add(grad_mean, f_pressure);
+    for (acc_d, rhat_d) in acc.a.iter_mut().zip(k.rhat) {
+        *acc_d = (-f_total).mul_add(rhat_d, *acc_d);
+    }
+    let mut du = mb * w * a.p_term.mul_add(k.grad_a, half * pi_visc * grad_mean);
     if diss.alpha_u > 0.0 {
         let v_sig_u = if diss.conductivity_vsig_w {
             w.abs()

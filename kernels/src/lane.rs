@@ -32,6 +32,8 @@ pub trait Lane:
     /// `mask ? if_true : if_false`, lane by lane.
     fn select(mask: Self::Mask, if_true: Self, if_false: Self) -> Self;
     fn sqrt(self) -> Self;
+    /// self · a + b, fused where the target has FMA (the same on both instantiations).
+    fn mul_add(self, a: Self, b: Self) -> Self;
     /// Nearest integer, halves away from zero.
     fn round(self) -> Self;
     fn abs(self) -> Self;
@@ -77,6 +79,14 @@ impl Lane for f64 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        if cfg!(target_feature = "fma") {
+            f64::mul_add(self, a, b)
+        } else {
+            self * a + b
+        }
     }
     #[inline(always)]
     fn round(self) -> Self {
@@ -132,6 +142,10 @@ impl Lane for f64x8 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f64x8::sqrt(self)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64x8::mul_add(self, a, b)
     }
     #[inline(always)]
     fn round(self) -> Self {
