@@ -22,6 +22,8 @@ struct StepStart {
     acc: [Vec<f64>; 3],
     du: Vec<f64>,
     dalpha: Vec<f64>,
+    h: Vec<f64>,
+    divv: Vec<f64>,
 }
 
 impl StepStart {
@@ -34,14 +36,24 @@ impl StepStart {
             acc: p.acc.clone(),
             du: p.du.clone(),
             dalpha: p.dalpha.clone(),
+            h: p.h.clone(),
+            divv: p.divv.clone(),
         }
     }
 }
 
 /// Sets y = y0 + dt (w1 k1 + w2 k), positions x = x0 + dt (w1 v0 + w2 v) where `k`/`v` are the
-/// derivatives currently held by the particles (w1 = 0.5, w2 = 0 is the predictor).
+/// derivatives currently held by the particles (w1 = 0.5, w2 = 0 is the predictor). The
+/// smoothing lengths get the same step of dh/dt = h ∇·v / 3 as the starting guess of the
+/// next density iteration (as sphNG predicts h), which then converges in fewer evaluations.
 fn advance(p: &mut Particles, s: &StepStart, prm: &RunParams, dt: f64, w1: f64, w2: f64) {
     let v_now = p.vel.clone();
+    let divv_now = &p.divv;
+    p.h.par_iter_mut()
+        .zip(&s.h)
+        .zip(&s.divv)
+        .zip(divv_now)
+        .for_each(|(((h, h0), d0), d)| *h = h0 * (dt * (w1 * d0 + w2 * d) / 3.0).exp());
     for d in 0..3 {
         p.pos[d]
             .par_iter_mut()
