@@ -57,3 +57,13 @@ pub fn totals(p: &Particles) -> Totals {
     t.etot = t.ekin + t.etherm + t.emag + t.epot + t.epsi;
     t
 }
+
+/// Largest component of the total momentum relative to Σ m|v|: the conservation measure of
+/// the tests (0 to round-off for pairwise-antisymmetric forces).
+pub fn relative_momentum(p: &Particles) -> f64 {
+    let t = totals(p);
+    let scale: f64 = (0..p.len())
+        .map(|i| p.mass[i] * (0..3).map(|d| p.vel[d][i].powi(2)).sum::<f64>().sqrt())
+        .sum();
+    t.momentum.iter().fold(0.0f64, |m, v| m.max(v.abs())) / scale
+}

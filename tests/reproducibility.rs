@@ -48,20 +48,8 @@ fn one_and_two_threads_give_identical_snapshots() {
     // and the slab (periodic, thinner than a group's reach) conserves momentum to round-off
     let last = list_snapshots(a.path()).unwrap().pop().unwrap().1;
     let p = snapshot::read(&last).unwrap().parts;
-    let mut total = [0.0f64; 3];
-    let mut scale = 0.0;
-    for i in 0..p.len() {
-        for d in 0..3 {
-            total[d] += p.mass[i] * p.vel[d][i];
-            scale += (p.mass[i] * p.vel[d][i]).abs();
-        }
-    }
-    for t in total {
-        assert!(
-            t.abs() < 1e-13 * scale,
-            "momentum {total:?} against Σm|v| = {scale}"
-        );
-    }
+    let p_rel = lodestar::diagnostics::relative_momentum(&p);
+    assert!(p_rel < 1e-13, "|P|/Σm|v| = {p_rel:e}");
 }
 
 #[test]

@@ -81,17 +81,9 @@ fn h1_sod_shock_tube_matches_the_exact_solution() {
     let (x1, r1) = prof[k];
     let x_shock = x0 + (mid - r0) * (x1 - x0) / (r1 - r0);
     let x_exact = exact.right_shock_speed() * t;
-    let mut momentum = [0.0f64; 3];
-    let mut scale = 0.0;
-    for i in 0..p.len() {
-        for d in 0..3 {
-            momentum[d] += p.mass[i] * p.vel[d][i];
-            scale += (p.mass[i] * p.vel[d][i]).abs();
-        }
-    }
-    let p_rel = momentum.iter().fold(0.0f64, |m, v| m.max(v.abs())) / scale;
+    let p_rel = lodestar::diagnostics::relative_momentum(&p);
     println!("Sod momentum |P|/Σm|v| = {p_rel:.2e}");
-    assert!(p_rel < 1e-12, "momentum {momentum:?}");
+    assert!(p_rel < 1e-12, "|P|/Σm|v| = {p_rel:e}");
     println!(
         "Sod nx={nx}: L1(rho) = {l1:.4e}; rho*L {rho_l:.5} ({:.5}), rho*R {rho_r:.5} ({:.5}), P* {p_star:.5} ({:.5}), v* {v_star:.5} ({:.5}); shock {x_shock:.5} ({x_exact:.5}), {:.2} dx_R",
         star_l.rho, star_r.rho, exact.p_star, exact.v_star, (x_shock - x_exact).abs() / dx_r
@@ -145,20 +137,14 @@ fn h2_sedov_blast_radius_energy_and_momentum() {
     let col = |n: &str| names.iter().position(|c| c == n).unwrap();
     let last = rows.last().unwrap();
     let etot = last[col("etot")];
-    let scale: f64 = (0..p.len())
-        .map(|i| p.mass[i] * (0..3).map(|d| p.vel[d][i].powi(2)).sum::<f64>().sqrt())
-        .sum();
-    let pmax = ["px", "py", "pz"]
-        .iter()
-        .map(|c| last[col(c)].abs())
-        .fold(0.0, f64::max);
+    let p_rel = lodestar::diagnostics::relative_momentum(&p);
     println!(
         "Sedov 32^3: R = {r_shock:.4} (exact {r_exact:.4}, {:+.2}%), energy error {:.2e}, |P|/Σm|v| {:.2e}",
         100.0 * (r_shock / r_exact - 1.0),
         (etot - e0).abs() / e0,
-        pmax / scale
+        p_rel
     );
     assert!((r_shock / r_exact - 1.0).abs() < 0.03);
     assert!((etot - e0).abs() < 1e-3 * e0);
-    assert!(pmax < 1e-12 * scale);
+    assert!(p_rel < 1e-12);
 }
