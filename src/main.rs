@@ -222,6 +222,14 @@ fn execute(cli: Cli) -> Result<()> {
             println!("step       {}", snap.state.step);
             println!("particles  {}", snap.parts.len());
             println!(
+                "units      udist {:.6e} cm, umass {:.6e} g, utime {:.6e} s, umagfd {:.6e} G (G = μ0 = 1)",
+                snap.units.udist,
+                snap.units.umass,
+                snap.units.utime(),
+                snap.units.umagfd()
+            );
+            println!("eos        {:?}, gamma {}", snap.eos.kind, snap.eos.gamma);
+            println!(
                 "energies   ekin {:.9e}  etherm {:.9e}  etot {:.9e}",
                 t.ekin, t.etherm, t.etot
             );

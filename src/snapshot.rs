@@ -6,6 +6,7 @@ use crate::eos::ieos;
 use crate::error::{Error, Result};
 use crate::params::{EosKind, EosParams, RunParams};
 use crate::particles::Particles;
+use crate::units::Units;
 use hdf5::types::VarLenUnicode;
 use hdf5::{File, Group, H5Type};
 use std::path::{Path, PathBuf};
@@ -38,6 +39,7 @@ pub struct Snapshot {
     pub problem: String,
     /// the equation of state the run used (from the header)
     pub eos: EosParams,
+    pub units: Units,
 }
 
 /// `DIR/snap_NNNNN.h5`.
@@ -309,10 +311,15 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         rho_c1: get_scalar(&hdr, "header", "rho_c1")?,
         rho_c2: get_scalar(&hdr, "header", "rho_c2")?,
     };
+    let units = Units {
+        udist: get_scalar(&hdr, "header", "udist")?,
+        umass: get_scalar(&hdr, "header", "umass")?,
+    };
     Ok(Snapshot {
         parts,
         state,
         problem,
         eos,
+        units,
     })
 }
