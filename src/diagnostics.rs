@@ -1,6 +1,9 @@
 //! Global sums for the evolution log: energies, momenta, extremes (spec equations.md §14).
 //! Sums run over particles in index order, so they do not depend on the thread count.
 
+use crate::eos::pressure_sound_speed;
+use crate::force::{cleaning_speed, psi_physical};
+use crate::params::RunParams;
 use crate::particles::Particles;
 
 /// One row of `evolution.ev`.
@@ -25,8 +28,19 @@ pub struct Totals {
     pub n_active: usize,
 }
 
-/// Totals of the gas (hydrodynamics only: no field, no gravity, no sinks yet).
-pub fn totals(p: &Particles) -> Totals {
+/// h|∇·B|/|B| of particle i (0 where B = 0): the divergence-error measure of the log.
+pub fn divb_error(p: &Particles, i: usize) -> f64 {
+    let b = (0..3).map(|d| p.bfield[d][i].powi(2)).sum::<f64>().sqrt();
+    if b > 0.0 {
+        p.h[i] * p.divb[i].abs() / b
+    } else {
+        0.0
+    }
+}
+
+/// Totals of the gas: kinetic, thermal, magnetic and cleaning energies (no gravity, no
+/// sinks yet), momenta, extremes and the divergence error.
+pub fn totals(p: &Particles, prm: &RunParams) -> Totals {
     let mut t = Totals {
         dt_min: f64::INFINITY,
         n_active: p.len(),
@@ -50,7 +64,25 @@ pub fn totals(p: &Particles) -> Totals {
         if p.dt[i] > 0.0 {
             t.dt_min = t.dt_min.min(p.dt[i]);
         }
+        if let (true, Some(mhd)) = (p.mhd, &prm.mhd) {
+            let rho = p.rho[i];
+            let b2: f64 = (0..3).map(|d| p.bfield[d][i].powi(2)).sum();
+            t.emag += 0.5 * m * b2 / rho;
+            if mhd.cleaning {
+                // E_ψ = Σ m ψ²/(2 ρ c_h²) (spec §7)
+                let (_, c) = pressure_sound_speed(&prm.eos, rho, p.u[i]);
+                let c_h = cleaning_speed(c, b2, rho, mhd);
+                let psi = psi_physical(p.psi[i], c_h, mhd);
+                if c_h > 0.0 {
+                    t.epsi += 0.5 * m * psi * psi / (rho * c_h * c_h);
+                }
+            }
+            let e = divb_error(p, i);
+            t.divb_mean += e;
+            t.divb_max = t.divb_max.max(e);
+        }
     }
+    t.divb_mean /= p.len().max(1) as f64;
     if !t.dt_min.is_finite() {
         t.dt_min = 0.0;
     }
@@ -61,9 +93,14 @@ pub fn totals(p: &Particles) -> Totals {
 /// Largest component of the total momentum relative to Σ m|v|: the conservation measure of
 /// the tests (0 to round-off for pairwise-antisymmetric forces).
 pub fn relative_momentum(p: &Particles) -> f64 {
-    let t = totals(p);
+    let mut t = [0.0f64; 3];
+    for i in 0..p.len() {
+        for (t, v) in t.iter_mut().zip(&p.vel) {
+            *t += p.mass[i] * v[i];
+        }
+    }
     let scale: f64 = (0..p.len())
         .map(|i| p.mass[i] * (0..3).map(|d| p.vel[d][i].powi(2)).sum::<f64>().sqrt())
         .sum();
-    t.momentum.iter().fold(0.0f64, |m, v| m.max(v.abs())) / scale
+    t.iter().fold(0.0f64, |m, v| m.max(v.abs())) / scale
 }

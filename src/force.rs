@@ -1,15 +1,17 @@
 //! The force pass: grad-h pressure force and pdV work, artificial viscosity and
-//! conductivity (spec equations.md §3, §6.1, §6.3), and the Morris & Monaghan (1997)
-//! switch. Gather form over r_ab < 2 max(h_a, h_b): each particle sums every pair itself,
+//! conductivity (spec equations.md §3, §6.1, §6.3), the Morris & Monaghan (1997) switch,
+//! and in MHD runs every magnetic term (§4–7: Lorentz force with the Børve correction,
+//! induction in either formalism, cleaning, resistivity) and dψ/dt. Gather form over r_ab < 2 max(h_a, h_b): each particle sums every pair itself,
 //! so the pairwise terms are antisymmetric to round-off and no thread writes another's slot.
 
 use crate::eos::{evolves_u, pressure_sound_speed};
 use crate::neighbours::{gather, CandidateList, Candidates, Search};
-use crate::params::{Domain, RunParams};
+use crate::params::{Domain, Formalism, MhdParams, PsiForm, RunParams};
 use crate::particles::Particles;
 use crate::tree::Tree;
 use bumpalo::Bump;
-use lodestar_kernels::hydro::{hydro_pair, Dissipation, HydroAcc, HydroSide, PairKernel};
+use lodestar_kernels::hydro::{dot, hydro_pair, Dissipation, HydroAcc, HydroSide, PairKernel};
+use lodestar_kernels::mhd::{fast_speed, mhd_pair, MhdAcc, MhdSide, MhdTerms};
 use lodestar_kernels::{min_image, Lane};
 use rayon::prelude::*;
 
@@ -22,23 +24,84 @@ struct Thermo {
     h_inv: Vec<f64>,
 }
 
+fn per_particle(n: usize, g: &(dyn Fn(usize) -> f64 + Sync)) -> Vec<f64> {
+    (0..n).into_par_iter().map(g).collect()
+}
+
 fn thermo(parts: &Particles, prm: &RunParams) -> Thermo {
-    let per_particle = |g: &(dyn Fn(usize) -> f64 + Sync)| -> Vec<f64> {
-        (0..parts.len()).into_par_iter().map(g).collect()
-    };
+    let n = parts.len();
     let eos = |i: usize| pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i]);
-    let pressure = per_particle(&|i| eos(i).0);
+    let pressure = per_particle(n, &|i| eos(i).0);
     Thermo {
-        c_sound: per_particle(&|i| eos(i).1),
-        p_term: per_particle(&|i| pressure[i] / (parts.omega[i] * parts.rho[i] * parts.rho[i])),
-        omega_inv: per_particle(&|i| 1.0 / parts.omega[i]),
-        h_inv: per_particle(&|i| 1.0 / parts.h[i]),
+        c_sound: per_particle(n, &|i| eos(i).1),
+        p_term: per_particle(n, &|i| {
+            pressure[i] / (parts.omega[i] * parts.rho[i] * parts.rho[i])
+        }),
+        omega_inv: per_particle(n, &|i| 1.0 / parts.omega[i]),
+        h_inv: per_particle(n, &|i| 1.0 / parts.h[i]),
         pressure,
     }
 }
 
-/// Force-pass results of one particle: dv/dt and du/dt.
-type ForceOut = ([f64; 3], f64);
+/// Per-particle magnetic values every pair needs (the fields of [`MhdSide`]).
+struct Magnetic {
+    omega_rho2_inv: Vec<f64>,
+    aniso: Vec<f64>,
+    pmag_term: Vec<f64>,
+    psi_term: Vec<f64>,
+    cw2: Vec<f64>,
+    four_c2_rho_inv: Vec<f64>,
+}
+
+/// The cleaning speed c_h = f_clean sqrt(c² + v_A²) (spec §7).
+pub fn cleaning_speed(c_sound: f64, b2: f64, rho: f64, mhd: &MhdParams) -> f64 {
+    mhd.f_clean * (c_sound * c_sound + b2 / rho).sqrt()
+}
+
+/// ψ itself from the evolved cleaning variable.
+pub fn psi_physical(psi: f64, c_h: f64, mhd: &MhdParams) -> f64 {
+    match mhd.psi_form {
+        PsiForm::OverCh => c_h * psi,
+        PsiForm::Psi => psi,
+    }
+}
+
+fn b2(parts: &Particles, i: usize) -> f64 {
+    (0..3).map(|d| parts.bfield[d][i].powi(2)).sum()
+}
+
+fn magnetic(parts: &Particles, th: &Thermo, mhd: &MhdParams) -> Magnetic {
+    let n = parts.len();
+    let rho2 = |i: usize| parts.rho[i] * parts.rho[i];
+    let omega_rho2_inv = per_particle(n, &|i| th.omega_inv[i] / rho2(i));
+    Magnetic {
+        aniso: match mhd.formalism {
+            Formalism::AverageH => per_particle(n, &|i| 1.0 / rho2(i)),
+            Formalism::Standard => omega_rho2_inv.clone(),
+        },
+        pmag_term: per_particle(n, &|i| 0.5 * b2(parts, i) * omega_rho2_inv[i]),
+        psi_term: per_particle(n, &|i| {
+            if mhd.cleaning {
+                let c_h = cleaning_speed(th.c_sound[i], b2(parts, i), parts.rho[i], mhd);
+                psi_physical(parts.psi[i], c_h, mhd) * omega_rho2_inv[i]
+            } else {
+                0.0
+            }
+        }),
+        cw2: per_particle(n, &|i| th.c_sound[i].powi(2) + b2(parts, i) / parts.rho[i]),
+        four_c2_rho_inv: per_particle(n, &|i| 4.0 * th.c_sound[i].powi(2) / parts.rho[i]),
+        omega_rho2_inv,
+    }
+}
+
+/// Force-pass results of one particle.
+#[derive(Clone, Copy, Default)]
+struct ForceOut {
+    acc: [f64; 3],
+    du: f64,
+    dbrho: [f64; 3],
+    divb_sym: f64,
+}
 
 /// Counts of one force pass.
 #[derive(Clone, Copy, Debug, Default)]
@@ -47,8 +110,9 @@ pub struct ForceStats {
     pub pairs: u64,
 }
 
-/// Computes dv/dt, du/dt and dα/dt of every particle, given the density pass and the
-/// candidate lists it kept (per group; `None` walks the tree again).
+/// Computes dv/dt, du/dt, dα/dt and, in MHD runs, d(B/ρ)/dt, dψ/dt and the symmetric ∇·B
+/// of every particle, given the density (and field) passes and the candidate lists they
+/// kept (per group; `None` walks the tree again).
 pub fn compute_forces<L: Lane>(
     parts: &mut Particles,
     tree: &Tree,
@@ -57,6 +121,7 @@ pub fn compute_forces<L: Lane>(
     lists: &[Option<CandidateList>],
 ) -> ForceStats {
     let th = thermo(parts, prm);
+    let mag = prm.mhd.as_ref().map(|m| (magnetic(parts, &th, m), m));
     let diss = Dissipation {
         alpha_u: if evolves_u(&prm.eos) {
             prm.conductivity.alpha_u
@@ -67,6 +132,14 @@ pub fn compute_forces<L: Lane>(
     };
     let groups: Vec<(Vec<ForceOut>, u64)> = {
         let parts = &*parts;
+        let mag = mag.as_ref().map(|(m, p)| {
+            let terms = MhdTerms {
+                formalism: p.formalism,
+                chi: p.chi,
+                resistivity: p.resistivity_signal,
+            };
+            (m, terms)
+        });
         tree.groups
             .par_iter()
             .zip(lists)
@@ -76,7 +149,15 @@ pub fn compute_forces<L: Lane>(
                     Some(list) => Candidates::build(bump, list, tree, parts, domain, g),
                     None => gather(bump, tree, parts, domain, g, Search::Mutual { margin: 1.0 }),
                 };
-                force_group::<L>(bump, &cands, parts, &th, tree, domain, &diss, g)
+                let ctx = GroupCtx {
+                    parts,
+                    th: &th,
+                    mag: mag.as_ref().map(|(m, t)| (*m, t)),
+                    tree,
+                    domain,
+                    diss: &diss,
+                };
+                force_group::<L>(bump, &cands, &ctx, g)
             })
             .collect()
     };
@@ -85,68 +166,137 @@ pub fn compute_forces<L: Lane>(
     for (&g, (out, pairs)) in tree.groups.iter().zip(&groups) {
         stats.pairs += pairs;
         let node = &tree.nodes[g];
-        for (i, (a, du)) in (node.start..node.end).zip(out) {
-            for (acc, a) in parts.acc.iter_mut().zip(a) {
-                acc[i] = *a;
+        for (i, o) in (node.start..node.end).zip(out) {
+            for d in 0..3 {
+                parts.acc[d][i] = o.acc[d];
             }
-            parts.du[i] = if evolve_u { *du } else { 0.0 };
+            parts.du[i] = if evolve_u { o.du } else { 0.0 };
+            if parts.mhd {
+                for d in 0..3 {
+                    parts.dbrho[d][i] = o.dbrho[d];
+                }
+                parts.divb_sym[i] = o.divb_sym;
+            }
         }
     }
     let v = prm.viscosity;
-    parts.dalpha = (0..parts.len())
-        .into_par_iter()
-        .map(|i| {
-            if v.switch {
-                // Morris & Monaghan (1997), sphNG form (spec §6.1): τ = h / (0.2 v_s)
-                let tau = parts.h[i] / (0.2 * th.c_sound[i]).max(1e-300);
-                -(parts.alpha[i] - v.alpha_min) / tau + (-parts.divv[i]).max(0.0)
-            } else {
-                0.0
+    let signal_speed = |i: usize| match &prm.mhd {
+        Some(_) => (th.c_sound[i].powi(2) + b2(parts, i) / parts.rho[i]).sqrt(),
+        None => th.c_sound[i],
+    };
+    parts.dalpha = per_particle(parts.len(), &|i| {
+        if v.switch {
+            // Morris & Monaghan (1997), sphNG form (spec §6.1): τ = h / (0.2 v_s)
+            let tau = parts.h[i] / (0.2 * signal_speed(i)).max(1e-300);
+            -(parts.alpha[i] - v.alpha_min) / tau + (-parts.divv[i]).max(0.0)
+        } else {
+            0.0
+        }
+    });
+    if let Some(mhd) = &prm.mhd {
+        parts.dpsi = per_particle(parts.len(), &|i| {
+            if !mhd.cleaning {
+                return 0.0;
             }
-        })
-        .collect();
+            // Tricco & Price (2012), spec §7; c_h varies, so the ψ/c_h form is the default
+            let c_h = cleaning_speed(th.c_sound[i], b2(parts, i), parts.rho[i], mhd);
+            let psi = parts.psi[i];
+            let source = match mhd.psi_form {
+                PsiForm::OverCh => c_h,
+                PsiForm::Psi => c_h * c_h,
+            };
+            -source * parts.divb[i]
+                - mhd.sigma_clean * c_h * psi / parts.h[i]
+                - 0.5 * psi * parts.divv[i]
+        });
+    }
     stats
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What every group of the force pass reads.
+struct GroupCtx<'a> {
+    parts: &'a Particles,
+    th: &'a Thermo,
+    mag: Option<(&'a Magnetic, &'a MhdTerms)>,
+    tree: &'a Tree,
+    domain: &'a Domain,
+    diss: &'a Dissipation,
+}
+
 fn force_group<'b, L: Lane>(
     bump: &'b Bump,
     cands: &Candidates<'b>,
-    parts: &Particles,
-    th: &Thermo,
-    tree: &Tree,
-    domain: &Domain,
-    diss: &Dissipation,
+    ctx: &GroupCtx,
     group: usize,
 ) -> (Vec<ForceOut>, u64) {
+    let GroupCtx {
+        parts,
+        th,
+        mag,
+        tree,
+        domain,
+        diss,
+    } = *ctx;
     let node = &tree.nodes[group];
     let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
+    let field = |src: &[f64]| cands.field(bump, src);
     let mass = cands.masses(bump, &parts.mass);
-    let vel: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.vel[d]));
-    let h_inv = cands.field(bump, &th.h_inv);
-    let p_term = cands.field(bump, &th.p_term);
-    let omega_inv = cands.field(bump, &th.omega_inv);
-    let rho = cands.field(bump, &parts.rho);
-    let pressure = cands.field(bump, &th.pressure);
-    let c_sig = cands.field(bump, &th.c_sound);
-    let alpha = cands.field(bump, &parts.alpha);
-    let u = cands.field(bump, &parts.u);
+    let vel: [_; 3] = std::array::from_fn(|d| field(&parts.vel[d]));
+    let h_inv = field(&th.h_inv);
+    let hydro = HydroSide {
+        p_term: field(&th.p_term),
+        omega_inv: field(&th.omega_inv),
+        rho: field(&parts.rho),
+        pressure: field(&th.pressure),
+        alpha: field(&parts.alpha),
+        u: field(&parts.u),
+    };
+    let c_sound = field(&th.c_sound);
+    let magnetic = mag.map(|(m, terms)| {
+        let side = MhdSide {
+            b: std::array::from_fn(|d| field(&parts.bfield[d])),
+            omega_rho2_inv: field(&m.omega_rho2_inv),
+            omega_inv: hydro.omega_inv,
+            aniso: field(&m.aniso),
+            pmag_term: field(&m.pmag_term),
+            psi_term: field(&m.psi_term),
+            cw2: field(&m.cw2),
+            four_c2_rho_inv: field(&m.four_c2_rho_inv),
+            rho: hydro.rho,
+            alpha_b: field(&parts.alpha_b),
+        };
+        (side, m, terms)
+    });
+    let with_mean = matches!(mag, Some((_, t)) if t.formalism == Formalism::AverageH);
     let out = (node.start..node.end)
         .map(|i| {
             let xa_rel = cands.relative(parts, domain, i);
             let xa = xa_rel.map(L::splat);
+            let va: [L; 3] = std::array::from_fn(|d| L::splat(parts.vel[d][i]));
+            let h_inv_a = L::splat(th.h_inv[i]);
             let a_side = HydroSide {
-                v: std::array::from_fn(|d| L::splat(parts.vel[d][i])),
-                h_inv: L::splat(th.h_inv[i]),
                 p_term: L::splat(th.p_term[i]),
                 omega_inv: L::splat(th.omega_inv[i]),
                 rho: L::splat(parts.rho[i]),
                 pressure: L::splat(th.pressure[i]),
-                c_sig: L::splat(th.c_sound[i]),
                 alpha: L::splat(parts.alpha[i]),
                 u: L::splat(parts.u[i]),
             };
+            let c_a = L::splat(th.c_sound[i]);
+            let a_mag = magnetic.as_ref().map(|(_, m, _)| MhdSide {
+                b: std::array::from_fn(|d| L::splat(parts.bfield[d][i])),
+                omega_rho2_inv: L::splat(m.omega_rho2_inv[i]),
+                omega_inv: a_side.omega_inv,
+                aniso: L::splat(m.aniso[i]),
+                pmag_term: L::splat(m.pmag_term[i]),
+                psi_term: L::splat(m.psi_term[i]),
+                cw2: L::splat(m.cw2[i]),
+                four_c2_rho_inv: L::splat(m.four_c2_rho_inv[i]),
+                rho: a_side.rho,
+                alpha_b: L::splat(parts.alpha_b[i]),
+            });
             let mut acc = HydroAcc::<L>::default();
+            let mut macc = MhdAcc::<L>::default();
             let h_a = parts.h[i];
             cands.for_each_reachable(xa_rel, h_a, true, &periods, |ch| {
                 for c in (ch.start..ch.end).step_by(L::WIDTH) {
@@ -154,21 +304,58 @@ fn force_group<'b, L: Lane>(
                         min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
                     });
                     let b_side = HydroSide {
-                        v: std::array::from_fn(|k| L::load(vel[k], c)),
-                        h_inv: L::load(h_inv, c),
-                        p_term: L::load(p_term, c),
-                        omega_inv: L::load(omega_inv, c),
-                        rho: L::load(rho, c),
-                        pressure: L::load(pressure, c),
-                        c_sig: L::load(c_sig, c),
-                        alpha: L::load(alpha, c),
-                        u: L::load(u, c),
+                        p_term: L::load(hydro.p_term, c),
+                        omega_inv: L::load(hydro.omega_inv, c),
+                        rho: L::load(hydro.rho, c),
+                        pressure: L::load(hydro.pressure, c),
+                        alpha: L::load(hydro.alpha, c),
+                        u: L::load(hydro.u, c),
                     };
-                    let k = PairKernel::new(d, a_side.h_inv, b_side.h_inv);
-                    hydro_pair(&k, L::load(mass, c), &a_side, &b_side, diss, &mut acc);
+                    let k = PairKernel::new(d, h_inv_a, L::load(h_inv, c), with_mean);
+                    let dv: [L; 3] = std::array::from_fn(|d| va[d] - L::load(vel[d], c));
+                    let w = dot(dv, k.rhat);
+                    let mb = L::load(mass, c);
+                    let v_sig = match (&magnetic, &a_mag) {
+                        (Some((side, _, terms)), Some(a_m)) => {
+                            let b_m = MhdSide {
+                                b: std::array::from_fn(|d| L::load(side.b[d], c)),
+                                omega_rho2_inv: L::load(side.omega_rho2_inv, c),
+                                omega_inv: b_side.omega_inv,
+                                aniso: L::load(side.aniso, c),
+                                pmag_term: L::load(side.pmag_term, c),
+                                psi_term: L::load(side.psi_term, c),
+                                cw2: L::load(side.cw2, c),
+                                four_c2_rho_inv: L::load(side.four_c2_rho_inv, c),
+                                rho: b_side.rho,
+                                alpha_b: L::load(side.alpha_b, c),
+                            };
+                            // fast speeds projected on r̂, shared by viscosity and resistivity
+                            let v_sig = L::splat(0.5)
+                                * (fast_speed(a_m, dot(a_m.b, k.rhat))
+                                    + fast_speed(&b_m, dot(b_m.b, k.rhat)));
+                            mhd_pair(&k, mb, dv, w, v_sig, a_m, &b_m, terms, &mut macc);
+                            v_sig
+                        }
+                        _ => L::splat(0.5) * (c_a + L::load(c_sound, c)),
+                    };
+                    hydro_pair(&k, mb, w, v_sig, &a_side, &b_side, diss, &mut acc);
                 }
             });
-            (acc.a.map(|x| x.sum()), acc.du.sum())
+            let mut o = ForceOut {
+                acc: acc.a.map(|x| x.sum()),
+                du: acc.du.sum(),
+                ..Default::default()
+            };
+            if let Some((_, m, _)) = &magnetic {
+                for d in 0..3 {
+                    o.acc[d] += macc.force[d].sum();
+                    // ideal induction: −(aniso)_a Σ m_b v_ab (B_a·r̂) G_a (eqs 20/23)
+                    o.dbrho[d] = macc.dbrho[d].sum() - m.aniso[i] * macc.induction[d].sum();
+                }
+                o.du += macc.du.sum();
+                o.divb_sym = parts.rho[i] * macc.div_b_sym.sum();
+            }
+            o
         })
         .collect();
     (out, (cands.len() * (node.end - node.start)) as u64)

@@ -13,31 +13,69 @@ const F21: f64 = 1.0 / 256.0;
 const F22: f64 = 255.0 / 256.0;
 const E1: f64 = 1.0 / 512.0;
 
-/// The evolved state y0 and its derivative k1 at the start of a step.
+/// Clamp of an evolved variable after every update (α to [α_min, α_max]).
+type Bounds = Option<(f64, f64)>;
+
+/// The variables the integrator evolves besides the positions, each with its derivative
+/// (spec §11: v, u when evolved, α with the switch, B/ρ and ψ in MHD), in a fixed order.
+fn evolved<'p>(
+    p: &'p mut Particles,
+    prm: &RunParams,
+) -> Vec<(&'p mut Vec<f64>, &'p Vec<f64>, Bounds)> {
+    let Particles {
+        vel,
+        acc,
+        u,
+        du,
+        alpha,
+        dalpha,
+        b_rho,
+        dbrho,
+        psi,
+        dpsi,
+        ..
+    } = p;
+    let mut out: Vec<(&mut Vec<f64>, &Vec<f64>, Bounds)> = Vec::with_capacity(9);
+    for (v, a) in vel.iter_mut().zip(acc.iter()) {
+        out.push((v, a, None));
+    }
+    if evolves_u(&prm.eos) {
+        out.push((u, du, None));
+    }
+    if prm.viscosity.switch {
+        let v = prm.viscosity;
+        out.push((alpha, dalpha, Some((v.alpha_min, v.alpha_max))));
+    }
+    if let Some(mhd) = &prm.mhd {
+        for (b, db) in b_rho.iter_mut().zip(dbrho.iter()) {
+            out.push((b, db, None));
+        }
+        if mhd.cleaning {
+            out.push((psi, dpsi, None));
+        }
+    }
+    out
+}
+
+/// The state y0 and its derivative k1 at the start of a step.
 struct StepStart {
     pos: [Vec<f64>; 3],
-    vel: [Vec<f64>; 3],
-    u: Vec<f64>,
-    alpha: Vec<f64>,
-    acc: [Vec<f64>; 3],
-    du: Vec<f64>,
-    dalpha: Vec<f64>,
     h: Vec<f64>,
     divv: Vec<f64>,
+    /// y0 and k1 of every [`evolved`] variable, in its order
+    y0: Vec<(Vec<f64>, Vec<f64>)>,
 }
 
 impl StepStart {
-    fn save(p: &Particles) -> Self {
+    fn save(p: &mut Particles, prm: &RunParams) -> Self {
         StepStart {
             pos: p.pos.clone(),
-            vel: p.vel.clone(),
-            u: p.u.clone(),
-            alpha: p.alpha.clone(),
-            acc: p.acc.clone(),
-            du: p.du.clone(),
-            dalpha: p.dalpha.clone(),
             h: p.h.clone(),
             divv: p.divv.clone(),
+            y0: evolved(p, prm)
+                .into_iter()
+                .map(|(y, k, _)| (y.clone(), k.clone()))
+                .collect(),
         }
     }
 }
@@ -47,7 +85,6 @@ impl StepStart {
 /// smoothing lengths get the same step of dh/dt = h ∇·v / 3 as the starting guess of the
 /// next density iteration (as sphNG predicts h), which then converges in fewer evaluations.
 fn advance(p: &mut Particles, s: &StepStart, prm: &RunParams, dt: f64, w1: f64, w2: f64) {
-    let v_now = p.vel.clone();
     let divv_now = &p.divv;
     p.h.par_iter_mut()
         .zip(&s.h)
@@ -55,37 +92,20 @@ fn advance(p: &mut Particles, s: &StepStart, prm: &RunParams, dt: f64, w1: f64, 
         .zip(divv_now)
         .for_each(|(((h, h0), d0), d)| *h = h0 * (dt * (w1 * d0 + w2 * d) / 3.0).exp());
     for d in 0..3 {
-        p.pos[d]
-            .par_iter_mut()
+        let (pos, vel) = (&mut p.pos[d], &p.vel[d]);
+        pos.par_iter_mut()
             .zip(&s.pos[d])
-            .zip(&s.vel[d])
-            .zip(&v_now[d])
+            .zip(&s.y0[d].0)
+            .zip(vel)
             .for_each(|(((x, x0), v0), v)| *x = x0 + dt * (w1 * v0 + w2 * v));
-        let acc_now = &p.acc[d];
-        p.vel[d]
-            .par_iter_mut()
-            .zip(&s.vel[d])
-            .zip(&s.acc[d])
-            .zip(acc_now)
-            .for_each(|(((v, v0), a0), a)| *v = v0 + dt * (w1 * a0 + w2 * a));
     }
-    if evolves_u(&prm.eos) {
-        let du_now = &p.du;
-        p.u.par_iter_mut()
-            .zip(&s.u)
-            .zip(&s.du)
-            .zip(du_now)
-            .for_each(|(((u, u0), k1), k)| *u = u0 + dt * (w1 * k1 + w2 * k));
-    }
-    if prm.viscosity.switch {
-        let (lo, hi) = (prm.viscosity.alpha_min, prm.viscosity.alpha_max);
-        let da_now = &p.dalpha;
-        p.alpha
-            .par_iter_mut()
-            .zip(&s.alpha)
-            .zip(&s.dalpha)
-            .zip(da_now)
-            .for_each(|(((a, a0), k1), k)| *a = (a0 + dt * (w1 * k1 + w2 * k)).clamp(lo, hi));
+    for ((y, k, bounds), (y0, k1)) in evolved(p, prm).into_iter().zip(&s.y0) {
+        let (lo, hi) = bounds.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+        y.par_iter_mut()
+            .zip(y0)
+            .zip(k1)
+            .zip(k)
+            .for_each(|(((y, y0), k1), k)| *y = (y0 + dt * (w1 * k1 + w2 * k)).clamp(lo, hi));
     }
 }
 
@@ -98,7 +118,7 @@ pub fn rkf_step(
     dt: f64,
     evaluate: &mut dyn FnMut(&mut Particles) -> Result<()>,
 ) -> Result<f64> {
-    let s = StepStart::save(p);
+    let s = StepStart::save(p, prm);
     // predictor y* = y0 + dt/2 k1
     advance(p, &s, prm, dt, 0.5, 0.0);
     evaluate(p)?;
@@ -115,14 +135,16 @@ pub fn rkf_step(
             let mut a0 = 0.0f64;
             let mut a1 = 0.0f64;
             for d in 0..3 {
+                let (v0, a0_d) = (&s.y0[d].0, &s.y0[d].1);
                 err = err
-                    .max((s.vel[d][i] - p.vel[d][i]).abs())
-                    .max((s.acc[d][i] - p.acc[d][i]).abs());
-                a0 += s.acc[d][i] * s.acc[d][i];
+                    .max((v0[i] - p.vel[d][i]).abs())
+                    .max((a0_d[i] - p.acc[d][i]).abs());
+                a0 += a0_d[i] * a0_d[i];
                 a1 += p.acc[d][i] * p.acc[d][i];
             }
             if evolve_u {
-                err = err.max((s.du[i] - p.du[i]).abs());
+                // u follows the velocities in the evolved order
+                err = err.max((s.y0[3].1[i] - p.du[i]).abs());
             }
             let eps = E1 * dt * err;
             let dt_err = if eps > 0.0 {
@@ -143,19 +165,33 @@ pub fn rkf_step(
     Ok(dt_min.min(2.0 * dt).min(ip.dt_max))
 }
 
-/// sphNG's Courant criterion (spec §11):
-/// Δt_C = C h / [h|∇·v| + c_f + 1.2 (α c_f + 2α h|∇·v| if ∇·v < 0)].
+/// sphNG's Courant criterion (spec §11), with the MHD and cleaning speeds:
+/// Δt_C = C h / [h|∇·v| + c_f f + 1.2 (α̂ c_f + 2α h|∇·v| if ∇·v < 0)],
+/// c_f = sqrt(c² + v_A²), α̂ = max(α, α_B), f = max(f_clean, 1) with cleaning (a cleaning
+/// speed below c_f does not relax the step), else 1.
 pub fn courant(p: &Particles, prm: &RunParams, i: usize) -> f64 {
     let (_, c) = pressure_sound_speed(&prm.eos, p.rho[i], p.u[i]);
+    let (c_f, alpha_hat, clean) = match (&prm.mhd, p.mhd) {
+        (Some(m), true) => {
+            let b2: f64 = (0..3).map(|d| p.bfield[d][i].powi(2)).sum();
+            let f = if m.cleaning { m.f_clean.max(1.0) } else { 1.0 };
+            (
+                (c * c + b2 / p.rho[i]).sqrt(),
+                p.alpha[i].max(p.alpha_b[i]),
+                f,
+            )
+        }
+        _ => (c, p.alpha[i], 1.0),
+    };
     let h = p.h[i];
     let hdivv = h * p.divv[i].abs();
     let alpha = p.alpha[i];
     let compress = if p.divv[i] < 0.0 {
-        alpha * c + 2.0 * alpha * hdivv
+        alpha_hat * c_f + 2.0 * alpha * hdivv
     } else {
         0.0
     };
-    let denom = hdivv + c + 1.2 * compress;
+    let denom = hdivv + c_f * clean + 1.2 * compress;
     if denom > 0.0 {
         prm.integrator.c_courant * h / denom
     } else {

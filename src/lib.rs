@@ -17,6 +17,7 @@ pub mod error;
 pub mod evlog;
 pub mod force;
 pub mod integrator;
+pub mod magnetic;
 pub mod morton;
 pub mod neighbours;
 pub mod params;

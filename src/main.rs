@@ -2,7 +2,10 @@
 
 use clap::{Parser, Subcommand};
 use lodestar::error::{Error, Result};
+use lodestar::params::{Formalism, RunParams};
+use lodestar::particles::Particles;
 use lodestar::plot::ProfileQuantity;
+use lodestar::setup::mhd;
 use lodestar::{bench, setup, simulation, snapshot};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -110,6 +113,27 @@ enum Problem {
         #[arg(long)]
         force: bool,
     },
+    /// Brio–Wu MHD shock tube, thin periodic slab (tests.md M1; default --nx 256, t 0.1)
+    Briowu(MhdArgs),
+    /// Ryu & Jones 2a, seven discontinuities (tests.md M2; default --nx 256, t 0.2)
+    RyuJones2a(MhdArgs),
+    /// Circularly polarised Alfvén wave along x (tests.md M3; default --nx 32 per
+    /// wavelength, t 1 = one period)
+    Alfven(MhdArgs),
+    /// Orszag–Tang vortex, thin slab (tests.md M4; default --nx 128, t 1)
+    OrszagTang(MhdArgs),
+    /// Current-loop advection (tests.md M5; default --nx 128 along x in [−1, 1], t 2)
+    CurrentLoop(MhdArgs),
+    /// Magnetic rotor (tests.md M6; default --nx 128, t 0.15)
+    Rotor(MhdArgs),
+    /// Non-solenoidal field blob for divergence cleaning (tests.md M7; default --nx 100, t 0.1)
+    DivbBlob {
+        #[command(flatten)]
+        args: MhdArgs,
+        /// the blob at rest instead of moving with v = (1, 1)
+        #[arg(long = "static")]
+        at_rest: bool,
+    },
     /// Uniform periodic lattice with a smooth velocity field (benchmarks)
     Lattice {
         #[arg(long)]
@@ -123,6 +147,35 @@ enum Problem {
         #[arg(long)]
         force: bool,
     },
+}
+
+/// Options every MHD problem takes; resolution and end time default per problem.
+#[derive(clap::Args)]
+struct MhdArgs {
+    #[arg(long)]
+    out: PathBuf,
+    /// particles along x (the problem's help gives its default)
+    #[arg(long)]
+    nx: Option<usize>,
+    /// end time (default: the standard one of the test)
+    #[arg(long)]
+    t_end: Option<f64>,
+    /// MHD formalism of the anisotropic force and induction equations
+    #[arg(long, default_value = "average-h", value_parser = clap::value_parser!(Formalism))]
+    formalism: Formalism,
+    /// overwrite an existing run in --out
+    #[arg(long)]
+    force: bool,
+}
+
+fn mhd_setup(
+    a: MhdArgs,
+    nx: usize,
+    t_end: f64,
+    make: impl FnOnce(usize, f64, Formalism) -> Result<(Particles, RunParams)>,
+) -> Result<(PathBuf, bool, (Particles, RunParams))> {
+    let made = make(a.nx.unwrap_or(nx), a.t_end.unwrap_or(t_end), a.formalism)?;
+    Ok((a.out, a.force, made))
 }
 
 fn parse_count(s: &str) -> std::result::Result<usize, String> {
@@ -179,6 +232,15 @@ fn execute(cli: Cli) -> Result<()> {
                     dt_out,
                     force,
                 } => (out, force, setup::lattice(nx, t_end, dt_out)?),
+                Problem::Briowu(a) => mhd_setup(a, 256, 0.1, mhd::briowu)?,
+                Problem::RyuJones2a(a) => mhd_setup(a, 256, 0.2, mhd::ryu_jones_2a)?,
+                Problem::Alfven(a) => mhd_setup(a, 32, 1.0, mhd::alfven)?,
+                Problem::OrszagTang(a) => mhd_setup(a, 128, 1.0, mhd::orszag_tang)?,
+                Problem::CurrentLoop(a) => mhd_setup(a, 128, 2.0, mhd::current_loop)?,
+                Problem::Rotor(a) => mhd_setup(a, 128, 0.15, mhd::rotor)?,
+                Problem::DivbBlob { args, at_rest } => mhd_setup(args, 100, 0.1, |nx, t, f| {
+                    mhd::divb_blob(nx, t, !at_rest, f)
+                })?,
             };
             let (parts, params) = made;
             let n = parts.len();
@@ -215,7 +277,7 @@ fn execute(cli: Cli) -> Result<()> {
         }
         Command::Info { snapshot: path } => {
             let snap = snapshot::read(&path)?;
-            let t = lodestar::diagnostics::totals(&snap.parts);
+            let t = lodestar::diagnostics::totals(&snap.parts, &snap.params);
             println!("snapshot   {}", path.display());
             println!("problem    {}", snap.problem);
             println!("time       {:.9e}", snap.state.time);
@@ -230,9 +292,17 @@ fn execute(cli: Cli) -> Result<()> {
             );
             println!("eos        {:?}, gamma {}", snap.eos.kind, snap.eos.gamma);
             println!(
-                "energies   ekin {:.9e}  etherm {:.9e}  etot {:.9e}",
-                t.ekin, t.etherm, t.etot
+                "energies   ekin {:.9e}  etherm {:.9e}  emag {:.9e}  epsi {:.9e}  etot {:.9e}",
+                t.ekin, t.etherm, t.emag, t.epsi, t.etot
             );
+            if let Some(m) = &snap.params.mhd {
+                println!(
+                    "mhd        {} formalism; h|div B|/|B| mean {:.3e}, max {:.3e}",
+                    m.formalism.name(),
+                    t.divb_mean,
+                    t.divb_max
+                );
+            }
             println!(
                 "momentum   ({:.6e}, {:.6e}, {:.6e})",
                 t.momentum[0], t.momentum[1], t.momentum[2]

@@ -258,10 +258,12 @@ impl<'b> Candidates<'b> {
             c.chunks.push(chunk);
             run_start = run_end;
         }
+        // padding boxes: a negative-infinite half-width puts them infinitely far from every
+        // point, with or without the periodic wrap (which can map FAR anywhere in the box)
         while !c.chunk_hmax.len().is_multiple_of(Simd::WIDTH) {
             for d in 0..3 {
-                c.chunk_centre[d].push(FAR);
-                c.chunk_half[d].push(0.0);
+                c.chunk_centre[d].push(0.0);
+                c.chunk_half[d].push(f64::NEG_INFINITY);
             }
             c.chunk_hmax.push(0.0);
         }

@@ -4,6 +4,7 @@
 
 use crate::error::{Error, Result};
 use crate::units::Units;
+pub use lodestar_kernels::mhd::{Formalism, ResistivitySignal};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -18,6 +19,9 @@ pub struct RunParams {
     pub conductivity: Conductivity,
     pub density: DensityParams,
     pub integrator: IntegratorParams,
+    /// magnetic fields; absent for pure hydrodynamics
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mhd: Option<MhdParams>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -117,6 +121,58 @@ pub struct IntegratorParams {
     pub dt_initial: f64,
 }
 
+/// `mhd.psi_form`: the evolved cleaning variable (spec §7).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PsiForm {
+    /// ψ/c_h (Tricco, Price & Bate 2016; conservative when c_h varies)
+    OverCh,
+    /// ψ (the paper's eq. 8)
+    Psi,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MhdParams {
+    pub formalism: Formalism,
+    /// Børve tensile correction χ (paper eq. 18; 1 in the paper, 0 = conservative eq. 15)
+    pub chi: f64,
+    /// constrained hyperbolic divergence cleaning (Tricco & Price 2012)
+    pub cleaning: bool,
+    pub psi_form: PsiForm,
+    /// cleaning decay σ: τ = h/(σ c_h) (paper eq. 9: 0.8)
+    pub sigma_clean: f64,
+    /// cleaning speed c_h = f_clean sqrt(c² + v_A²)
+    pub f_clean: f64,
+    /// Tricco & Price (2013) switch α_B = clamp(h|∇B|/|B|, α_B,min, α_B,max); when false
+    /// α_B stays at `alpha_b`
+    pub resistivity_switch: bool,
+    pub alpha_b: f64,
+    pub alpha_b_min: f64,
+    pub alpha_b_max: f64,
+    pub resistivity_signal: ResistivitySignal,
+}
+
+impl MhdParams {
+    /// The paper's settings (§2.1): average-h, χ = 1, cleaning with σ = 0.8, the TP13 switch
+    /// with α_B ∈ [0, 1] and the fast-speed signal velocity.
+    pub fn paper(formalism: Formalism) -> Self {
+        MhdParams {
+            formalism,
+            chi: 1.0,
+            cleaning: true,
+            psi_form: PsiForm::OverCh,
+            sigma_clean: 0.8,
+            f_clean: 1.0,
+            resistivity_switch: true,
+            alpha_b: 1.0,
+            alpha_b_min: 0.0,
+            alpha_b_max: 1.0,
+            resistivity_signal: ResistivitySignal::Fast,
+        }
+    }
+}
+
 impl RunParams {
     /// Reads and validates a run.toml; every failure is one line naming the file and key.
     pub fn load(path: &Path) -> Result<Self> {
@@ -181,6 +237,14 @@ impl RunParams {
         range("integrator.c_force", self.integrator.c_force, 1e-6, 1.0)?;
         positive("integrator.dt_max", self.integrator.dt_max, false)?;
         positive("integrator.dt_initial", self.integrator.dt_initial, true)?;
+        if let Some(m) = &self.mhd {
+            range("mhd.chi", m.chi, 0.0, 1.0)?;
+            range("mhd.sigma_clean", m.sigma_clean, 0.0, 2.0)?;
+            range("mhd.f_clean", m.f_clean, 0.0, 100.0)?;
+            range("mhd.alpha_b_min", m.alpha_b_min, 0.0, 10.0)?;
+            range("mhd.alpha_b_max", m.alpha_b_max, m.alpha_b_min, 10.0)?;
+            range("mhd.alpha_b", m.alpha_b, 0.0, 10.0)?;
+        }
         Ok(())
     }
 }

@@ -32,6 +32,25 @@ pub struct Particles {
     pub dalpha: Vec<f64>,
     /// the particle's current timestep
     pub dt: Vec<f64>,
+    // --- magnetic fields (empty unless `mhd`) ---
+    /// whether the MHD arrays below are allocated
+    pub mhd: bool,
+    /// B/ρ, the evolved field variable (paper eq. 20)
+    pub b_rho: [Vec<f64>; 3],
+    /// the evolved cleaning field: ψ/c_h (default) or ψ (`mhd.psi_form`)
+    pub psi: Vec<f64>,
+    /// B = ρ (B/ρ), set after the density pass
+    pub bfield: [Vec<f64>; 3],
+    /// ∇·B, difference form (the one the cleaning uses)
+    pub divb: Vec<f64>,
+    /// ∇·B, symmetric form (the Børve source term ρ D_a)
+    pub divb_sym: Vec<f64>,
+    /// ∇×B (μ0 J)
+    pub curlb: [Vec<f64>; 3],
+    /// resistivity parameter α_B (Tricco & Price 2013 switch, set each evaluation)
+    pub alpha_b: Vec<f64>,
+    pub dbrho: [Vec<f64>; 3],
+    pub dpsi: Vec<f64>,
 }
 
 impl Particles {
@@ -78,7 +97,7 @@ impl Particles {
         let [vx, vy, vz] = &mut self.vel;
         let [cx, cy, cz] = &mut self.curlv;
         let [ax, ay, az] = &mut self.acc;
-        vec![
+        let mut arrays: Vec<&mut Vec<f64>> = vec![
             &mut self.mass,
             px,
             py,
@@ -101,7 +120,45 @@ impl Particles {
             &mut self.du,
             &mut self.dalpha,
             &mut self.dt,
-        ]
+        ];
+        if self.mhd {
+            let [bx, by, bz] = &mut self.b_rho;
+            let [fx, fy, fz] = &mut self.bfield;
+            let [jx, jy, jz] = &mut self.curlb;
+            let [dx, dy, dz] = &mut self.dbrho;
+            arrays.extend([
+                bx,
+                by,
+                bz,
+                &mut self.psi,
+                fx,
+                fy,
+                fz,
+                &mut self.divb,
+                &mut self.divb_sym,
+                jx,
+                jy,
+                jz,
+                &mut self.alpha_b,
+                dx,
+                dy,
+                dz,
+                &mut self.dpsi,
+            ]);
+        }
+        arrays
+    }
+
+    /// Allocates the MHD arrays (zero field) for the current particles.
+    pub fn enable_mhd(&mut self) {
+        if self.mhd {
+            return;
+        }
+        self.mhd = true;
+        let n = self.len();
+        for a in self.arrays_mut() {
+            a.resize(n, 0.0);
+        }
     }
 
     /// Reorders every array so that new index i holds old index `order[i]`.

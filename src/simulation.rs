@@ -7,6 +7,7 @@ use crate::error::{Error, Result};
 use crate::evlog::EvLog;
 use crate::force::{compute_forces, ForceStats};
 use crate::integrator::{initial_step, rkf_step};
+use crate::magnetic::compute_field_gradients;
 use crate::morton;
 use crate::params::{Domain, RunParams};
 use crate::particles::Particles;
@@ -62,8 +63,13 @@ fn evaluate(
         KernelPath::Simd => compute_density::<Simd>(parts, tree, domain, &params.density)?,
         KernelPath::Scalar => compute_density::<f64>(parts, tree, domain, &params.density)?,
     };
-    let t2 = Instant::now();
     tree.refresh(parts);
+    if let Some(mhd) = &params.mhd {
+        match kernels {
+            KernelPath::Simd => compute_field_gradients::<Simd>(parts, tree, domain, mhd, &lists),
+            KernelPath::Scalar => compute_field_gradients::<f64>(parts, tree, domain, mhd, &lists),
+        }
+    }
     let t3 = Instant::now();
     let fs: ForceStats = match kernels {
         KernelPath::Simd => compute_forces::<Simd>(parts, tree, domain, params, &lists),
@@ -73,8 +79,8 @@ fn evaluate(
     counters.evaluations += 1;
     counters.particle_updates += parts.len() as u64;
     counters.pairs += fs.pairs;
-    counters.tree_seconds += (t1 - t0).as_secs_f64() + (t3 - t2).as_secs_f64();
-    counters.density_seconds += (t2 - t1).as_secs_f64();
+    counters.tree_seconds += (t1 - t0).as_secs_f64();
+    counters.density_seconds += (t3 - t1).as_secs_f64();
     counters.force_seconds += (t4 - t3).as_secs_f64();
     Ok(stats)
 }
@@ -120,6 +126,21 @@ impl Simulation {
     /// The tree of the current particle order (built by [`Simulation::reorder`]).
     pub fn tree(&self) -> &Tree {
         self.tree.as_ref().expect("reorder() builds the tree")
+    }
+
+    /// Recomputes the densities (and smoothing lengths) alone, at the current state.
+    pub fn density(&mut self) -> Result<()> {
+        if self.tree.is_none() {
+            self.reorder();
+        }
+        let tree = self.tree.as_mut().expect("tree built");
+        tree.refresh(&self.parts);
+        let (p, prm) = (&mut self.parts, &self.params);
+        self.density_stats = match self.kernels {
+            KernelPath::Simd => compute_density::<Simd>(p, tree, &prm.domain, &prm.density)?.0,
+            KernelPath::Scalar => compute_density::<f64>(p, tree, &prm.domain, &prm.density)?.0,
+        };
+        Ok(())
     }
 
     /// Recomputes density and forces at the current state.
@@ -244,13 +265,23 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
     } else {
         EvLog::create(&ev_path)?
     };
+    if snap.parts.mhd != params.mhd.is_some() {
+        let has = |b: bool| if b { "has" } else { "has no" };
+        return Err(Error::Usage(format!(
+            "{} {} magnetic field but {} {} [mhd] section",
+            start_path.display(),
+            has(snap.parts.mhd),
+            param_path.display(),
+            has(params.mhd.is_some())
+        )));
+    }
     let mut sim = Simulation::new(snap.parts, params, snap.state);
     let wall = Instant::now();
     if !sim.state.have_derivatives {
         sim.evaluate()?;
     }
     if !resume {
-        log.append(sim.state.time, &totals(&sim.parts))?;
+        log.append(sim.state.time, &totals(&sim.parts, &sim.params))?;
     }
     let prm = sim.params.run.clone();
     let eps = 1e-12 * prm.t_end.max(prm.dt_out);
@@ -269,7 +300,7 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
             sim.state.time = target;
         }
         if hits_output || prm.dt_log == 0.0 || sim.state.time >= next_log - eps {
-            log.append(sim.state.time, &totals(&sim.parts))?;
+            log.append(sim.state.time, &totals(&sim.parts, &sim.params))?;
             next_log = next_multiple(sim.state.time, prm.dt_log, eps);
         }
         if hits_output {

@@ -2,8 +2,9 @@
 //! dataset, `/particles` the per-particle arrays in id order, and `/integrator` what an
 //! exact resume needs. Files are written under a temporary name and renamed when complete.
 
-use crate::eos::ieos;
+use crate::eos::{ieos, pressure_sound_speed};
 use crate::error::{Error, Result};
+use crate::force::{cleaning_speed, psi_physical};
 use crate::params::{EosKind, EosParams, RunParams};
 use crate::particles::Particles;
 use crate::units::Units;
@@ -40,6 +41,8 @@ pub struct Snapshot {
     /// the equation of state the run used (from the header)
     pub eos: EosParams,
     pub units: Units,
+    /// the run's full parameters (the run.toml it was written under)
+    pub params: RunParams,
 }
 
 /// `DIR/snap_NNNNN.h5`.
@@ -163,8 +166,10 @@ fn write_file(
     scalar(&hdr, "ndustlarge", 0i32)?;
     string(&hdr, "code", "lodestar")?;
     string(&hdr, "version", env!("CARGO_PKG_VERSION"))?;
-    string(&hdr, "mhd_formalism", "none")?;
+    let formalism = params.mhd.as_ref().map_or("none", |m| m.formalism.name());
+    string(&hdr, "mhd_formalism", formalism)?;
     string(&hdr, "problem", &params.run.problem)?;
+    string(&hdr, "run_toml", &params.to_toml())?;
     scalar(&hdr, "periodic", i32::from(params.domain.periodic))?;
     for (k, axis) in ["x", "y", "z"].iter().enumerate() {
         scalar(&hdr, &format!("{axis}min"), params.domain.min[k])?;
@@ -192,6 +197,26 @@ fn write_file(
     vectors(&ig, "axyz", &p.acc, &order)?;
     array(&ig, "du", &reordered(&p.du, &order))?;
     array(&ig, "dalpha", &reordered(&p.dalpha, &order))?;
+    if let (true, Some(mhd)) = (p.mhd, &params.mhd) {
+        vectors(&g, "Bxyz", &p.bfield, &order)?;
+        let psi: Vec<f64> = order
+            .iter()
+            .map(|&i| {
+                let (_, c) = pressure_sound_speed(&params.eos, p.rho[i], p.u[i]);
+                let b2 = (0..3).map(|d| p.bfield[d][i].powi(2)).sum();
+                psi_physical(p.psi[i], cleaning_speed(c, b2, p.rho[i], mhd), mhd)
+            })
+            .collect();
+        array(&g, "psi", &psi)?;
+        array(&g, "divB", &reordered(&p.divb, &order))?;
+        vectors(&g, "curlBxyz", &p.curlb, &order)?;
+        array(&g, "alphaB", &reordered(&p.alpha_b, &order))?;
+        vectors(&ig, "b_over_rho", &p.b_rho, &order)?;
+        array(&ig, "psi_evolved", &reordered(&p.psi, &order))?;
+        array(&ig, "divB_symmetric", &reordered(&p.divb_sym, &order))?;
+        vectors(&ig, "dbrho", &p.dbrho, &order)?;
+        array(&ig, "dpsi", &reordered(&p.dpsi, &order))?;
+    }
     file.close()?;
     Ok(())
 }
@@ -251,6 +276,14 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         .and_then(|d| d.read_scalar::<VarLenUnicode>())
         .map(|s| s.as_str().to_string())
         .map_err(|_| bad("missing dataset /header/problem".into()))?;
+    let params = hdr
+        .dataset("run_toml")
+        .and_then(|d| d.read_scalar::<VarLenUnicode>())
+        .map_err(|_| bad("missing dataset /header/run_toml".into()))
+        .and_then(|s| {
+            RunParams::parse(s.as_str())
+                .map_err(|e| bad(format!("/header/run_toml does not parse: {e}")))
+        })?;
     let read_vec = |g: &Group, gname: &str, name: &str, cols: usize| -> Result<Vec<f64>> {
         let shape: &[usize] = if cols == 1 { &[n] } else { &[n, cols] };
         read_array(path, g, gname, name, shape)
@@ -278,7 +311,20 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         du: read_vec(&ig, "integrator", "du", 1)?,
         dalpha: read_vec(&ig, "integrator", "dalpha", 1)?,
         dt: read_vec(&pg, "particles", "dt", 1)?,
+        ..Default::default()
     };
+    if ig.link_exists("b_over_rho") {
+        parts.mhd = true;
+        parts.b_rho = split3(read_vec(&ig, "integrator", "b_over_rho", 3)?);
+        parts.psi = read_vec(&ig, "integrator", "psi_evolved", 1)?;
+        parts.bfield = split3(read_vec(&pg, "particles", "Bxyz", 3)?);
+        parts.divb = read_vec(&pg, "particles", "divB", 1)?;
+        parts.divb_sym = read_vec(&ig, "integrator", "divB_symmetric", 1)?;
+        parts.curlb = split3(read_vec(&pg, "particles", "curlBxyz", 3)?);
+        parts.alpha_b = read_vec(&pg, "particles", "alphaB", 1)?;
+        parts.dbrho = split3(read_vec(&ig, "integrator", "dbrho", 3)?);
+        parts.dpsi = read_vec(&ig, "integrator", "dpsi", 1)?;
+    }
     let finite = parts
         .arrays_mut()
         .iter()
@@ -315,11 +361,17 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         udist: get_scalar(&hdr, "header", "udist")?,
         umass: get_scalar(&hdr, "header", "umass")?,
     };
+    if parts.mhd != params.mhd.is_some() {
+        return Err(bad(
+            "magnetic fields and the header's [mhd] parameters disagree".into(),
+        ));
+    }
     Ok(Snapshot {
         parts,
         state,
         problem,
         eos,
         units,
+        params,
     })
 }

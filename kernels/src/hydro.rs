@@ -95,7 +95,8 @@ pub fn dot<L: Lane>(a: [L; 3], b: [L; 3]) -> L {
 }
 
 /// Geometry and kernel gradients of a batch of pairs, evaluated once and shared by every
-/// force term: r̂_ab, F_ab(h_a) and F_ab(h_b) (spec §1: ∇_a W_ab(h) = r̂ F_ab(h)).
+/// force term: r̂_ab, F_ab(h_a), F_ab(h_b) and, for the average-h MHD terms, F_ab(h̄_ab)
+/// (spec §1: ∇_a W_ab(h) = r̂ F_ab(h); paper eq. 21: h̄_ab = (h_a + h_b)/2).
 #[derive(Clone, Copy)]
 pub struct PairKernel<L> {
     pub rhat: [L; 3],
@@ -104,19 +105,30 @@ pub struct PairKernel<L> {
     pub grad_a: L,
     /// F_ab(h_b)
     pub grad_b: L,
+    /// F_ab(h̄_ab), zero beyond 2h̄_ab; zero unless asked for
+    pub grad_mean: L,
 }
 
 impl<L: Lane> PairKernel<L> {
+    /// `with_mean` also evaluates the h̄_ab gradient (average-h MHD, paper eqs 22–23).
     #[inline(always)]
-    pub fn new(d: [L; 3], h_inv_a: L, h_inv_b: L) -> Self {
+    pub fn new(d: [L; 3], h_inv_a: L, h_inv_b: L, with_mean: bool) -> Self {
         let r2 = dot(d, d);
         let r = r2.sqrt();
         let rinv = L::splat(1.0) / r.max(L::splat(1e-300));
+        let grad_mean = if with_mean {
+            // 1/h̄ = 2/(h_a + h_b) = 2 h_a⁻¹ h_b⁻¹ / (h_a⁻¹ + h_b⁻¹)
+            let h_mean_inv = L::splat(2.0) * h_inv_a * h_inv_b / (h_inv_a + h_inv_b);
+            gradient(r, h_mean_inv)
+        } else {
+            L::splat(0.0)
+        };
         Self {
             rhat: [d[0] * rinv, d[1] * rinv, d[2] * rinv],
             r,
             grad_a: gradient(r, h_inv_a),
             grad_b: gradient(r, h_inv_b),
+            grad_mean,
         }
     }
 }
@@ -131,16 +143,12 @@ pub fn gradient<L: Lane>(r: L, h_inv: L) -> L {
 /// What the hydrodynamic force needs to know of one particle of a pair.
 #[derive(Clone, Copy)]
 pub struct HydroSide<L> {
-    pub v: [L; 3],
-    pub h_inv: L,
     /// P/(Ω ρ²), the grad-h pressure term
     pub p_term: L,
     /// 1/Ω
     pub omega_inv: L,
     pub rho: L,
     pub pressure: L,
-    /// signal speed of the dissipation (sound speed in hydro, fast speed in MHD)
-    pub c_sig: L,
     /// viscosity parameter α
     pub alpha: L,
     pub u: L,
@@ -171,10 +179,15 @@ impl<L: Lane> Default for HydroAcc<L> {
 
 /// Adds the grad-h pressure force and pdV work (spec §3), the sphNG-form artificial
 /// viscosity (spec §6.1, "β = 2α") and the artificial conductivity (spec §6.3) of a batch.
+/// `dv` = v_a − v_b, `w` = v_ab·r̂, `v_sig` = v̄_s (½(c_a + c_b), or the projected fast
+/// speeds of [`crate::mhd::fast_speed`] in MHD).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub fn hydro_pair<L: Lane>(
     k: &PairKernel<L>,
     mb: L,
+    w: L,
+    v_sig: L,
     a: &HydroSide<L>,
     b: &HydroSide<L>,
     diss: &Dissipation,
@@ -182,15 +195,12 @@ pub fn hydro_pair<L: Lane>(
 ) {
     let zero = L::splat(0.0);
     let half = L::splat(0.5);
-    let dv = [a.v[0] - b.v[0], a.v[1] - b.v[1], a.v[2] - b.v[2]];
-    let w = dot(dv, k.rhat);
     // pressure: −Σ m_b [P_a/(Ω_aρ_a²) F_a + P_b/(Ω_bρ_b²) F_b] r̂
     let f_pressure = a.p_term.mul_add(k.grad_a, b.p_term * k.grad_b);
     // viscosity, w < 0 only: Π = ᾱ w (2w − v̄_s)/ρ̄, F̄ = ½ [F_a/Ω_a + F_b/Ω_b]
     let grad_mean = half * k.grad_a.mul_add(a.omega_inv, k.grad_b * b.omega_inv);
     let rho_mean = half * (a.rho + b.rho);
     let alpha_mean = half * (a.alpha + b.alpha);
-    let v_sig = half * (a.c_sig + b.c_sig);
     let pi_visc = L::select(
         w.lt(zero),
         alpha_mean * w * (L::splat(2.0) * w - v_sig) / rho_mean,

@@ -6,5 +6,6 @@
 pub mod cubic;
 pub mod hydro;
 pub mod lane;
+pub mod mhd;
 
 pub use lane::{min_image, Lane, Simd};

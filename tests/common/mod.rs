@@ -1,5 +1,5 @@
 //! Helpers shared by the integration tests.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::needless_range_loop)]
 
 use lodestar::params::RunParams;
 use lodestar::particles::Particles;
@@ -32,4 +32,36 @@ pub fn rel_max_err(a: &[f64], b: &[f64]) -> f64 {
         .zip(b)
         .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
         / scale
+}
+
+/// An MHD lattice: `lattice_sim` with the paper's MHD parameters and B(x) from `field`,
+/// B/ρ set from the converged densities, ready to evaluate.
+pub fn mhd_lattice_sim(
+    nx: usize,
+    rho0: f64,
+    state: impl Fn([f64; 3]) -> ([f64; 3], f64),
+    field: impl Fn([f64; 3]) -> [f64; 3],
+    tweak: impl FnOnce(&mut RunParams),
+) -> Simulation {
+    let mut sim = lattice_sim(nx, rho0, state, |p| {
+        p.mhd = Some(lodestar::params::MhdParams::paper(
+            lodestar::params::Formalism::AverageH,
+        ));
+        tweak(p)
+    });
+    sim.parts.enable_mhd();
+    set_field(&mut sim, field);
+    sim
+}
+
+/// Sets B(x) on the particles: converges the densities and stores B/ρ.
+pub fn set_field(sim: &mut Simulation, field: impl Fn([f64; 3]) -> [f64; 3]) {
+    sim.density().unwrap();
+    let p = &mut sim.parts;
+    for i in 0..p.len() {
+        let b = field([p.pos[0][i], p.pos[1][i], p.pos[2][i]]);
+        for d in 0..3 {
+            p.b_rho[d][i] = b[d] / p.rho[i];
+        }
+    }
 }

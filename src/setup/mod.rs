@@ -14,6 +14,8 @@ use crate::units::Units;
 use lodestar_kernels::cubic;
 use std::path::Path;
 
+pub mod mhd;
+
 pub const HFACT: f64 = 1.2;
 
 /// Parameters shared by the dimensionless adiabatic verification problems.
@@ -58,6 +60,7 @@ pub fn adiabatic_params(
             dt_max: t_end.min(dt_out),
             dt_initial: 0.0,
         },
+        mhd: None,
     }
 }
 
@@ -87,7 +90,8 @@ impl Lattice {
 }
 
 /// Appends a lattice of nearest-neighbour spacing `dx` filling [lo, hi), periodic over that
-/// region (so a region's extent must hold whole rows and layers), mass `m` each;
+/// region: the row and layer spacings are stretched slightly so that whole numbers fit;
+/// mass `m` each;
 /// `state(x)` gives each particle's velocity and u.
 pub fn fill_lattice(
     p: &mut Particles,
@@ -99,9 +103,17 @@ pub fn fill_lattice(
     state: impl Fn([f64; 3]) -> ([f64; 3], f64),
 ) {
     let (row, layer) = kind.row_layer();
-    let step = [dx, row * dx, layer * dx];
-    let n: [usize; 3] = std::array::from_fn(|d| ((hi[d] - lo[d]) / step[d]).round() as usize);
+    let nominal = [dx, row * dx, layer * dx];
     let len: [f64; 3] = std::array::from_fn(|d| hi[d] - lo[d]);
+    // whole (and, close packed, even) numbers of rows and layers, stretched to fit exactly
+    let n: [usize; 3] = std::array::from_fn(|d| {
+        let n = (len[d] / nominal[d]).round().max(1.0) as usize;
+        match kind {
+            Lattice::Closepacked if d > 0 => n.div_ceil(2) * 2,
+            _ => n,
+        }
+    });
+    let step: [f64; 3] = std::array::from_fn(|d| len[d] / n[d] as f64);
     for k in 0..n[2] {
         for j in 0..n[1] {
             for i in 0..n[0] {
@@ -138,16 +150,32 @@ pub fn cubic_lattice(
     fill_lattice(p, Lattice::Cubic, lo, hi, dx, m, state)
 }
 
-/// Sod shock tube (tests.md H1) as a thin periodic slab. Left state (ρ, P) = (1, 1) for
-/// −1 ≤ x < 0 and right (0.125, 0.1) for 0 ≤ x < 1 with equal masses (the right lattice
-/// is twice as coarse). The box is periodic, so a mirrored Riemann problem sits at x = ±1;
-/// its waves stay outside |x| < 0.6 until t = 0.2. `nx` counts particles per 0.5 in x on
-/// the left; the slab is `ny` left rows (and layers) thick in y and z.
-pub fn sod(
+/// One side of a shock tube.
+#[derive(Clone, Copy, Debug)]
+pub struct TubeState {
+    pub rho: f64,
+    pub pressure: f64,
+    pub v: [f64; 3],
+    /// B (code units, μ0 = 1); ignored by hydrodynamic tubes
+    pub b: [f64; 3],
+}
+
+/// A shock tube as a thin periodic 3D slab: `left` for −1 ≤ x < 0, `right` for 0 ≤ x < 1.
+/// The box is periodic, so a mirrored Riemann problem sits at x = ±1; its waves stay
+/// outside |x| < 0.6 over the standard run times. `nx` counts particles per 0.5 in x on the
+/// left; the slab is `ny` left rows (and layers) thick in y and z. Where ρ_L/ρ_R is a cube
+/// (8 for Sod and Brio–Wu) the masses are equal and the right lattice is coarser; otherwise
+/// both sides share the lattice and the masses differ. A tube with a field has MHD arrays;
+/// the caller adds the [`crate::params::MhdParams`].
+#[allow(clippy::too_many_arguments)]
+pub fn shock_tube(
+    problem: &str,
+    left: TubeState,
+    right: TubeState,
+    gamma: f64,
     nx: usize,
     ny: usize,
     lattice: Lattice,
-    gamma: f64,
     t_end: f64,
     dt_out: f64,
 ) -> Result<(Particles, RunParams)> {
@@ -171,26 +199,68 @@ pub fn sod(
         min: [-1.0, -0.5 * wy, -0.5 * wz],
         max: [1.0, 0.5 * wy, 0.5 * wz],
     };
-    // ρ_left = 1
-    let m = lattice.cell_volume() * dx.powi(3);
+    let ratio = (left.rho / right.rho).cbrt();
+    let (coarsen, mass_ratio) = if (ratio - 2.0).abs() < 1e-9 {
+        (2.0, 1.0)
+    } else {
+        (1.0, right.rho / left.rho)
+    };
+    let m = left.rho * lattice.cell_volume() * dx.powi(3);
     let mut p = Particles::with_capacity(4 * nx * ny * ny + nx * ny * ny / 2);
     let (lo, hi) = (domain.min, domain.max);
-    let u_left = 1.0 / ((gamma - 1.0) * 1.0);
-    let u_right = 0.1 / ((gamma - 1.0) * 0.125);
+    let u = |s: &TubeState| s.pressure / ((gamma - 1.0) * s.rho);
     fill_lattice(&mut p, lattice, lo, [0.0, hi[1], hi[2]], dx, m, |_| {
-        ([0.0; 3], u_left)
+        (left.v, u(&left))
     });
+    let n_left = p.len();
     fill_lattice(
         &mut p,
         lattice,
         [0.0, lo[1], lo[2]],
         hi,
-        2.0 * dx,
-        m,
-        |_| ([0.0; 3], u_right),
+        coarsen * dx,
+        m * mass_ratio,
+        |_| (right.v, u(&right)),
     );
-    let params = adiabatic_params("sod", gamma, domain, t_end, dt_out);
+    if left.b.iter().chain(&right.b).any(|&b| b != 0.0) {
+        p.enable_mhd();
+        for i in 0..p.len() {
+            let s = if i < n_left { &left } else { &right };
+            for d in 0..3 {
+                p.bfield[d][i] = s.b[d];
+            }
+        }
+    }
+    let params = adiabatic_params(problem, gamma, domain, t_end, dt_out);
     Ok((p, params))
+}
+
+/// Sod shock tube (tests.md H1): (ρ, P) = (1, 1) | (0.125, 0.1), at rest.
+pub fn sod(
+    nx: usize,
+    ny: usize,
+    lattice: Lattice,
+    gamma: f64,
+    t_end: f64,
+    dt_out: f64,
+) -> Result<(Particles, RunParams)> {
+    let state = |rho, pressure| TubeState {
+        rho,
+        pressure,
+        v: [0.0; 3],
+        b: [0.0; 3],
+    };
+    shock_tube(
+        "sod",
+        state(1.0, 1.0),
+        state(0.125, 0.1),
+        gamma,
+        nx,
+        ny,
+        lattice,
+        t_end,
+        dt_out,
+    )
 }
 
 /// Lattice spacing and domain of an nx³ lattice filling the periodic unit box [−½, ½]³.
@@ -261,6 +331,16 @@ pub fn write_setup(dir: &Path, mut parts: Particles, params: RunParams, force: b
     parts.alpha.fill(params.viscosity.alpha);
     let mut sim = Simulation::new(parts, params, IntegratorState::START);
     sim.reorder();
+    if sim.parts.mhd {
+        // the setup gives B; the evolved variable is B/ρ at the converged density
+        sim.density()?;
+        let p = &mut sim.parts;
+        for d in 0..3 {
+            for i in 0..p.len() {
+                p.b_rho[d][i] = p.bfield[d][i] / p.rho[i];
+            }
+        }
+    }
     sim.evaluate()?;
     snapshot::write(&snapshot_path(dir, 0), &sim.parts, &sim.state, &sim.params)?;
     let tmp = dir.join("run.toml.tmp");

@@ -1,0 +1,118 @@
+//! The field pass, between density and forces in MHD runs: B = ρ (B/ρ) with the new
+//! densities, the gradient matrix ∂_j B^i (spec §2, h_a only), and from it the
+//! difference-form ∇·B (which the cleaning uses, spec §7), ∇×B (the current density) and
+//! the Tricco & Price (2013) resistivity switch α_B = clamp(h|∇B|/|B|, 0, 1) (spec §6.2),
+//! which the force pass needs for every neighbour, hence a pass of its own.
+
+use crate::neighbours::{gather, CandidateList, Candidates, Search};
+use crate::params::{Domain, MhdParams};
+use crate::particles::Particles;
+use crate::tree::Tree;
+use bumpalo::Bump;
+use lodestar_kernels::mhd::FieldGradientSums;
+use lodestar_kernels::{min_image, Lane};
+use rayon::prelude::*;
+
+/// What the pass gives one particle: ∇·B, ∇×B and α_B.
+#[derive(Clone, Copy)]
+struct FieldOut {
+    divb: f64,
+    curlb: [f64; 3],
+    alpha_b: f64,
+}
+
+/// Sets B, ∇·B, ∇×B and α_B of every particle from B/ρ at the converged densities, using
+/// the density pass's candidate lists (`None` walks the tree again).
+pub fn compute_field_gradients<L: Lane>(
+    parts: &mut Particles,
+    tree: &Tree,
+    domain: &Domain,
+    mhd: &MhdParams,
+    lists: &[Option<CandidateList>],
+) {
+    for d in 0..3 {
+        let (bfield, b_rho, rho) = (&mut parts.bfield[d], &parts.b_rho[d], &parts.rho);
+        bfield
+            .par_iter_mut()
+            .zip(b_rho)
+            .zip(rho)
+            .for_each(|((b, br), r)| *b = br * r);
+    }
+    let groups: Vec<Vec<FieldOut>> = {
+        let parts = &*parts;
+        tree.groups
+            .par_iter()
+            .zip(lists)
+            .map_init(Bump::new, |bump, (&g, list)| {
+                bump.reset();
+                let cands = match list {
+                    Some(list) => Candidates::build(bump, list, tree, parts, domain, g),
+                    None => gather(bump, tree, parts, domain, g, Search::Mutual { margin: 1.0 }),
+                };
+                field_group::<L>(bump, &cands, parts, tree, domain, mhd, g)
+            })
+            .collect()
+    };
+    for (&g, out) in tree.groups.iter().zip(&groups) {
+        let node = &tree.nodes[g];
+        for (i, o) in (node.start..node.end).zip(out) {
+            parts.divb[i] = o.divb;
+            parts.alpha_b[i] = o.alpha_b;
+            for d in 0..3 {
+                parts.curlb[d][i] = o.curlb[d];
+            }
+        }
+    }
+}
+
+fn field_group<'b, L: Lane>(
+    bump: &'b Bump,
+    cands: &Candidates<'b>,
+    parts: &Particles,
+    tree: &Tree,
+    domain: &Domain,
+    mhd: &MhdParams,
+    group: usize,
+) -> Vec<FieldOut> {
+    let node = &tree.nodes[group];
+    let periods = cands.periods(domain, node.half(), 2.0 * node.hmax);
+    let mass = cands.masses(bump, &parts.mass);
+    let bfield: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.bfield[d]));
+    (node.start..node.end)
+        .map(|i| {
+            let xa_rel = cands.relative(parts, domain, i);
+            let xa = xa_rel.map(L::splat);
+            let b_a: [f64; 3] = std::array::from_fn(|d| parts.bfield[d][i]);
+            let b_a_lanes = b_a.map(L::splat);
+            let h = parts.h[i];
+            let h_inv = L::splat(1.0 / h);
+            let mut sums = FieldGradientSums::<L>::default();
+            cands.for_each_reachable(xa_rel, h, false, &periods, |ch| {
+                for c in (ch.start..ch.end).step_by(L::WIDTH) {
+                    let d = std::array::from_fn(|k| {
+                        min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
+                    });
+                    let db = std::array::from_fn(|k| b_a_lanes[k] - L::load(bfield[k], c));
+                    sums.add(d, db, L::load(mass, c), h_inv);
+                }
+            });
+            // g[i][j] = ∂_j B^i
+            let g = sums.finish(h, parts.omega[i], parts.rho[i]);
+            let grad_norm = g.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
+            let b_norm = b_a.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let alpha_b = if !mhd.resistivity_switch {
+                mhd.alpha_b
+            } else if b_norm > 0.0 {
+                // Tricco & Price (2013): set, not integrated
+                (h * grad_norm / b_norm).clamp(mhd.alpha_b_min, mhd.alpha_b_max)
+            } else {
+                mhd.alpha_b_min
+            };
+            FieldOut {
+                divb: g[0][0] + g[1][1] + g[2][2],
+                curlb: [g[2][1] - g[1][2], g[0][2] - g[2][0], g[1][0] - g[0][1]],
+                alpha_b,
+            }
+        })
+        .collect()
+}
