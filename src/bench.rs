@@ -22,6 +22,7 @@ impl PathTiming {
 
 #[derive(Clone, Debug)]
 pub struct BenchReport {
+    pub physics: &'static str,
     pub n: usize,
     pub threads: usize,
     pub repeats: usize,
@@ -37,14 +38,18 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Times `repeats` density + force evaluations per kernel path (medians).
-pub fn run(n: usize, repeats: usize, with_scalar: bool) -> Result<BenchReport> {
+/// Times `repeats` density + force evaluations per kernel path (medians); `mhd` adds the
+/// field (the density time then includes the field pass).
+pub fn run(n: usize, mhd: bool, repeats: usize, with_scalar: bool) -> Result<BenchReport> {
     let nx = (n as f64).cbrt().round().max(8.0) as usize;
-    let (parts, params) = setup::lattice(nx, 1.0, 1.0)?;
+    let (parts, params) = setup::lattice(nx, mhd, 1.0, 1.0)?;
     let mut sim = Simulation::new(parts, params, IntegratorState::START);
     let t0 = Instant::now();
     sim.reorder();
     let tree_s = t0.elapsed().as_secs_f64();
+    if mhd {
+        sim.init_field()?;
+    }
     sim.evaluate()?; // converge h once, as in a running simulation
     let mut time_path = |path: KernelPath| -> Result<PathTiming> {
         sim.kernels = path;
@@ -70,6 +75,7 @@ pub fn run(n: usize, repeats: usize, with_scalar: bool) -> Result<BenchReport> {
         None
     };
     Ok(BenchReport {
+        physics: if mhd { "mhd" } else { "hydro" },
         n: sim.parts.len(),
         threads: rayon::current_num_threads(),
         repeats,
@@ -98,7 +104,8 @@ impl BenchReport {
     pub fn render(&self) -> String {
         let rate = |t: &PathTiming| self.n as f64 / t.total();
         let mut s = format!(
-            "lattice hydro benchmark: {} particles, {} threads, {} ({} repeats, medians)\n",
+            "lattice {} benchmark: {} particles, {} threads, {} ({} repeats, medians)\n",
+            self.physics,
             self.n,
             self.threads,
             cpu_model(),

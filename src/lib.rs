@@ -28,5 +28,6 @@ pub mod simulation;
 pub mod snapshot;
 pub mod tree;
 pub mod units;
+pub mod validate;
 
 pub use error::{Error, Result};

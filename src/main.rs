@@ -53,6 +53,23 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Run a validation suite at full resolution and print each figure beside its target
+    /// (`mhd`: tests.md M1, M3, M4, M5, M7; takes a few hours on 2 cores, `--quick` ~1/10)
+    Validate {
+        /// which suite
+        #[arg(value_parser = ["mhd"])]
+        suite: String,
+        /// folder for the runs
+        #[arg(long, default_value = "runs/validate")]
+        out: PathBuf,
+        /// half the resolutions
+        #[arg(long)]
+        quick: bool,
+        #[arg(long, default_value = "average-h", value_parser = clap::value_parser!(Formalism))]
+        formalism: Formalism,
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// Throughput of the density and force passes (SIMD and scalar kernels, same run)
     Bench {
         #[arg(long, default_value = "lattice")]
@@ -140,6 +157,9 @@ enum Problem {
         out: PathBuf,
         #[arg(long, default_value_t = 32)]
         nx: usize,
+        /// add a smooth magnetic field (plasma β ≈ 4) and the paper's MHD settings
+        #[arg(long)]
+        mhd: bool,
         #[arg(long, default_value_t = 0.1)]
         t_end: f64,
         #[arg(long, default_value_t = 0.05)]
@@ -160,6 +180,10 @@ struct MhdArgs {
     /// end time (default: the standard one of the test)
     #[arg(long)]
     t_end: Option<f64>,
+    /// particle arrangement (default: cubic for the smooth problems, alfven, current-loop and
+    /// divb-blob, where it is in exact equilibrium; close packed for those with shocks)
+    #[arg(long, value_enum)]
+    lattice: Option<setup::Lattice>,
     /// MHD formalism of the anisotropic force and induction equations
     #[arg(long, default_value = "average-h", value_parser = clap::value_parser!(Formalism))]
     formalism: Formalism,
@@ -172,11 +196,20 @@ fn mhd_setup(
     a: MhdArgs,
     nx: usize,
     t_end: f64,
-    make: impl FnOnce(usize, f64, Formalism) -> Result<(Particles, RunParams)>,
+    lattice: setup::Lattice,
+    make: impl FnOnce(usize, setup::Lattice, f64, Formalism) -> Result<(Particles, RunParams)>,
 ) -> Result<(PathBuf, bool, (Particles, RunParams))> {
-    let made = make(a.nx.unwrap_or(nx), a.t_end.unwrap_or(t_end), a.formalism)?;
+    let made = make(
+        a.nx.unwrap_or(nx),
+        a.lattice.unwrap_or(lattice),
+        a.t_end.unwrap_or(t_end),
+        a.formalism,
+    )?;
     Ok((a.out, a.force, made))
 }
+
+const CP: setup::Lattice = setup::Lattice::Closepacked;
+const CUBIC: setup::Lattice = setup::Lattice::Cubic;
 
 fn parse_count(s: &str) -> std::result::Result<usize, String> {
     let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
@@ -228,19 +261,22 @@ fn execute(cli: Cli) -> Result<()> {
                 Problem::Lattice {
                     out,
                     nx,
+                    mhd,
                     t_end,
                     dt_out,
                     force,
-                } => (out, force, setup::lattice(nx, t_end, dt_out)?),
-                Problem::Briowu(a) => mhd_setup(a, 256, 0.1, mhd::briowu)?,
-                Problem::RyuJones2a(a) => mhd_setup(a, 256, 0.2, mhd::ryu_jones_2a)?,
-                Problem::Alfven(a) => mhd_setup(a, 32, 1.0, mhd::alfven)?,
-                Problem::OrszagTang(a) => mhd_setup(a, 128, 1.0, mhd::orszag_tang)?,
-                Problem::CurrentLoop(a) => mhd_setup(a, 128, 2.0, mhd::current_loop)?,
-                Problem::Rotor(a) => mhd_setup(a, 128, 0.15, mhd::rotor)?,
-                Problem::DivbBlob { args, at_rest } => mhd_setup(args, 100, 0.1, |nx, t, f| {
-                    mhd::divb_blob(nx, t, !at_rest, f)
-                })?,
+                } => (out, force, setup::lattice(nx, mhd, t_end, dt_out)?),
+                Problem::Briowu(a) => mhd_setup(a, 256, 0.1, CP, mhd::briowu)?,
+                Problem::RyuJones2a(a) => mhd_setup(a, 256, 0.2, CP, mhd::ryu_jones_2a)?,
+                Problem::Alfven(a) => mhd_setup(a, 32, 1.0, CUBIC, mhd::alfven)?,
+                Problem::OrszagTang(a) => mhd_setup(a, 128, 1.0, CP, mhd::orszag_tang)?,
+                Problem::CurrentLoop(a) => mhd_setup(a, 128, 2.0, CUBIC, mhd::current_loop)?,
+                Problem::Rotor(a) => mhd_setup(a, 128, 0.15, CP, mhd::rotor)?,
+                Problem::DivbBlob { args, at_rest } => {
+                    mhd_setup(args, 100, 0.1, CUBIC, |nx, l, t, f| {
+                        mhd::divb_blob(nx, l, t, !at_rest, f)
+                    })?
+                }
             };
             let (parts, params) = made;
             let n = parts.len();
@@ -318,6 +354,27 @@ fn execute(cli: Cli) -> Result<()> {
             lodestar::plot::profile(&snap, quantity, &output)?;
             println!("{}", output.display());
         }
+        Command::Validate {
+            suite: _,
+            out,
+            quick,
+            formalism,
+            threads: t,
+        } => {
+            threads(t)?;
+            let report = lodestar::validate::mhd(&out, quick, formalism)?;
+            let missed = report.checks.iter().filter(|c| !c.pass).count();
+            println!(
+                "{} of {} figures within their targets",
+                report.checks.len() - missed,
+                report.checks.len()
+            );
+            if missed > 0 {
+                return Err(Error::Physics(format!(
+                    "{missed} figures missed their targets (MISS lines above)"
+                )));
+            }
+        }
         Command::Bench {
             problem,
             physics,
@@ -332,14 +389,18 @@ fn execute(cli: Cli) -> Result<()> {
                     format!("unknown benchmark problem `{problem}` (available: lattice)"),
                 ));
             }
-            if physics != "hydro" {
-                return Err(Error::param(
-                    "--physics",
-                    format!("`{physics}` is not built yet (available: hydro)"),
-                ));
-            }
+            let mhd = match physics.as_str() {
+                "hydro" => false,
+                "mhd" => true,
+                other => {
+                    return Err(Error::param(
+                        "--physics",
+                        format!("`{other}` is not built yet (available: hydro, mhd)"),
+                    ))
+                }
+            };
             threads(t)?;
-            let report = bench::run(n, repeats, !no_scalar)?;
+            let report = bench::run(n, mhd, repeats, !no_scalar)?;
             print!("{}", report.render());
         }
     }

@@ -143,6 +143,19 @@ impl Simulation {
         Ok(())
     }
 
+    /// Sets the evolved field variable B/ρ from the particles' B (as a setup gives it) at
+    /// the converged densities.
+    pub fn init_field(&mut self) -> Result<()> {
+        self.density()?;
+        let p = &mut self.parts;
+        for d in 0..3 {
+            for i in 0..p.len() {
+                p.b_rho[d][i] = p.bfield[d][i] / p.rho[i];
+            }
+        }
+        Ok(())
+    }
+
     /// Recomputes density and forces at the current state.
     pub fn evaluate(&mut self) -> Result<()> {
         if self.tree.is_none() {

@@ -162,3 +162,42 @@ fn bad_command_lines_are_rejected() {
     let out = lodestar(&["frobnicate"]);
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn bad_mhd_parameters_are_rejected_with_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    let out = lodestar(&["setup", "alfven", "--nx", "16", "--out", d]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let original = std::fs::read_to_string(dir.path().join("run.toml")).unwrap();
+    let cases: [(&Edit, &[&str]); 4] = [
+        (
+            &|t: &str| t.replace("formalism = \"average-h\"", "formalism = \"avg\""),
+            &["unknown variant", "avg"],
+        ),
+        (&|t: &str| t.replace("chi = 1.0", "chi = 2.0"), &["mhd.chi"]),
+        (
+            &|t: &str| t.replace("sigma_clean = 0.8", "sigma_clean = -0.8"),
+            &["mhd.sigma_clean"],
+        ),
+        (
+            // a hydrodynamic run.toml against a magnetised snapshot
+            &|t: &str| t[..t.find("[mhd]").unwrap()].to_string(),
+            &["magnetic field", "[mhd]"],
+        ),
+    ];
+    for (edit, needles) in cases {
+        let toml = with_param(dir.path(), |t| edit(t));
+        fails_with(&lodestar(&["run", &toml]), needles);
+        std::fs::write(dir.path().join("run.toml"), &original).unwrap();
+    }
+    assert!(!dir.path().join("snap_00001.h5").exists());
+    // clap's usage error, exit status 2, naming the value
+    let out = lodestar(&["setup", "briowu", "--formalism", "mean", "--out", d]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown formalism 'mean'"));
+}

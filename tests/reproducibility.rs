@@ -2,14 +2,28 @@
 //! bit for bit (issue: parallelism and determinism; files).
 #![allow(clippy::needless_range_loop)]
 
-use lodestar::params::RunParams;
-use lodestar::setup::{self, Lattice};
+use lodestar::params::{Formalism, RunParams};
+use lodestar::setup::{self, mhd, Lattice};
 use lodestar::simulation;
 use lodestar::snapshot::{self, list_snapshots};
 use std::path::Path;
 
-fn small_sod(dir: &Path, t_end: f64) {
-    let (parts, params) = setup::sod(32, 16, Lattice::Closepacked, 5.0 / 3.0, t_end, 0.02).unwrap();
+/// A small run of each kind: hydrodynamic (Sod) and MHD (Orszag–Tang, with cleaning and
+/// both switches).
+#[derive(Clone, Copy)]
+enum Kind {
+    Sod,
+    OrszagTang,
+}
+
+fn small_run(dir: &Path, kind: Kind, t_end: f64) {
+    let (parts, mut params) = match kind {
+        Kind::Sod => setup::sod(32, 16, Lattice::Closepacked, 5.0 / 3.0, t_end, 0.02).unwrap(),
+        Kind::OrszagTang => {
+            mhd::orszag_tang(24, Lattice::Closepacked, t_end, Formalism::AverageH).unwrap()
+        }
+    };
+    params.run.dt_out = 0.02;
     setup::write_setup(dir, parts, params, false).unwrap();
 }
 
@@ -40,8 +54,14 @@ fn assert_same_run(a: &Path, b: &Path) {
 #[test]
 fn one_and_two_threads_give_identical_snapshots() {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    small_sod(a.path(), 0.04);
-    small_sod(b.path(), 0.04);
+    small_run(a.path(), Kind::OrszagTang, 0.04);
+    small_run(b.path(), Kind::OrszagTang, 0.04);
+    run_with_threads(a.path(), 1, false);
+    run_with_threads(b.path(), 2, false);
+    assert_same_run(a.path(), b.path());
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    small_run(a.path(), Kind::Sod, 0.04);
+    small_run(b.path(), Kind::Sod, 0.04);
     run_with_threads(a.path(), 1, false);
     run_with_threads(b.path(), 2, false);
     assert_same_run(a.path(), b.path());
@@ -54,11 +74,17 @@ fn one_and_two_threads_give_identical_snapshots() {
 
 #[test]
 fn resumed_run_equals_uninterrupted_run() {
+    for kind in [Kind::Sod, Kind::OrszagTang] {
+        resume_matches(kind);
+    }
+}
+
+fn resume_matches(kind: Kind) {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    small_sod(a.path(), 0.04);
+    small_run(a.path(), kind, 0.04);
     run_with_threads(a.path(), 2, false);
     // the interrupted run: stops at the first output, with a half-written snapshot left over
-    small_sod(b.path(), 0.04);
+    small_run(b.path(), kind, 0.04);
     let toml = b.path().join("run.toml");
     let mut params = RunParams::load(&toml).unwrap();
     params.run.t_end = 0.02;

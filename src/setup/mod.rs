@@ -298,8 +298,9 @@ pub fn sedov(nx: usize, gamma: f64, t_end: f64, dt_out: f64) -> Result<(Particle
 }
 
 /// Uniform periodic box for benchmarks: ρ = 1, u = 1, a smooth velocity field with
-/// compression (so viscosity and the switch work), nx³ particles on a cubic lattice.
-pub fn lattice(nx: usize, t_end: f64, dt_out: f64) -> Result<(Particles, RunParams)> {
+/// compression (so viscosity and the switch work), nx³ particles on a cubic lattice; with
+/// `mhd`, a smooth field of plasma β ≈ 4 and the paper's MHD settings.
+pub fn lattice(nx: usize, mhd: bool, t_end: f64, dt_out: f64) -> Result<(Particles, RunParams)> {
     let (dx, domain) = unit_box(nx)?;
     let tau = 2.0 * std::f64::consts::PI;
     let mut p = Particles::with_capacity(nx * nx * nx);
@@ -313,6 +314,18 @@ pub fn lattice(nx: usize, t_end: f64, dt_out: f64) -> Result<(Particles, RunPara
     });
     let mut params = adiabatic_params("lattice", 5.0 / 3.0, domain, t_end, dt_out);
     params.viscosity.switch = true;
+    if mhd {
+        params.mhd = Some(crate::params::MhdParams::paper(
+            crate::params::Formalism::AverageH,
+        ));
+        p.enable_mhd();
+        for i in 0..p.len() {
+            let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
+            p.bfield[0][i] = 0.4 + 0.1 * (tau * x[1]).sin();
+            p.bfield[1][i] = 0.1 * (tau * x[2]).cos();
+            p.bfield[2][i] = 0.2 + 0.1 * (tau * x[0]).sin();
+        }
+    }
     Ok((p, params))
 }
 
@@ -332,14 +345,7 @@ pub fn write_setup(dir: &Path, mut parts: Particles, params: RunParams, force: b
     let mut sim = Simulation::new(parts, params, IntegratorState::START);
     sim.reorder();
     if sim.parts.mhd {
-        // the setup gives B; the evolved variable is B/ρ at the converged density
-        sim.density()?;
-        let p = &mut sim.parts;
-        for d in 0..3 {
-            for i in 0..p.len() {
-                p.b_rho[d][i] = p.bfield[d][i] / p.rho[i];
-            }
-        }
+        sim.init_field()?;
     }
     sim.evaluate()?;
     snapshot::write(&snapshot_path(dir, 0), &sim.parts, &sim.state, &sim.params)?;

@@ -56,12 +56,12 @@ pub fn mhd_lattice_sim(
 
 /// Sets B(x) on the particles: converges the densities and stores B/ρ.
 pub fn set_field(sim: &mut Simulation, field: impl Fn([f64; 3]) -> [f64; 3]) {
-    sim.density().unwrap();
     let p = &mut sim.parts;
     for i in 0..p.len() {
         let b = field([p.pos[0][i], p.pos[1][i], p.pos[2][i]]);
         for d in 0..3 {
-            p.b_rho[d][i] = b[d] / p.rho[i];
+            p.bfield[d][i] = b[d];
         }
     }
+    sim.init_field().unwrap();
 }

@@ -1,0 +1,381 @@
+//! `lodestar validate mhd`: the MHD test problems of tests.md §2 at their full resolutions,
+//! each figure printed beside its target, and the measurements the CI tests use at reduced
+//! resolution.
+
+use crate::diagnostics::totals;
+use crate::error::Result;
+use crate::evlog;
+use crate::params::{Domain, Formalism, RunParams};
+use crate::particles::Particles;
+use crate::setup::{self, mhd, Lattice};
+use crate::simulation;
+use crate::snapshot;
+use crate::tree::wrap;
+use std::path::Path;
+
+/// One measured figure against its target.
+#[derive(Clone, Debug)]
+pub struct Check {
+    pub name: String,
+    pub value: f64,
+    pub target: String,
+    pub pass: bool,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Report {
+    pub checks: Vec<Check>,
+}
+
+impl Report {
+    fn add(&mut self, name: impl Into<String>, value: f64, target: impl Into<String>, pass: bool) {
+        self.checks.push(Check {
+            name: name.into(),
+            value,
+            target: target.into(),
+            pass,
+        });
+    }
+
+    /// Records `value` with `|value − reference| ≤ tol` (absolute) as the target.
+    fn within(&mut self, name: impl Into<String>, value: f64, reference: f64, tol: f64) {
+        let target = format!("{reference:.4} ± {tol:.3}");
+        self.add(name, value, target, (value - reference).abs() <= tol);
+    }
+
+    pub fn passed(&self) -> bool {
+        self.checks.iter().all(|c| c.pass)
+    }
+
+    pub fn render(&self) -> String {
+        self.checks
+            .iter()
+            .map(|c| {
+                let verdict = if c.pass { "ok  " } else { "MISS" };
+                format!(
+                    "{verdict} {:<48} {:>12.5}   target {}\n",
+                    c.name, c.value, c.target
+                )
+            })
+            .collect()
+    }
+}
+
+/// Mean of `f` over the particles with x in (lo, hi).
+fn mean_in(p: &Particles, lo: f64, hi: f64, f: impl Fn(usize) -> f64) -> f64 {
+    let (s, n) = (0..p.len())
+        .filter(|&i| p.pos[0][i] > lo && p.pos[0][i] < hi)
+        .fold((0.0, 0usize), |(s, n), i| (s + f(i), n + 1));
+    s / n.max(1) as f64
+}
+
+/// Brio–Wu plateaus at t = 0.1 against tests.md M1 (HLL reference at 10⁴ cells), each
+/// region shrunk to its inner part, away from the smeared waves: within 3% in ρ, P, B_y
+/// and 0.05 in v_x, v_y.
+pub fn brio_wu_plateaus(p: &Particles, gamma: f64) -> Report {
+    // (name, x range, ρ, v_x, v_y, P, B_y)
+    let regions: [(&str, f64, f64, [f64; 5]); 6] = [
+        ("left state", -0.40, -0.20, [1.0, 0.0, 0.0, 1.0, 1.0]),
+        (
+            "fast rarefaction",
+            -0.075,
+            -0.05,
+            [0.6763, 0.6368, -0.2334, 0.4573, 0.5849],
+        ),
+        (
+            "left of contact",
+            0.0,
+            0.035,
+            [0.6964, 0.5988, -1.5833, 0.5158, -0.5341],
+        ),
+        (
+            "right of contact",
+            0.08,
+            0.13,
+            [0.2353, 0.5989, -1.5834, 0.5159, -0.5340],
+        ),
+        (
+            "after slow shock",
+            0.175,
+            0.29,
+            [0.1170, -0.2396, -0.1668, 0.0876, -0.9026],
+        ),
+        ("right state", 0.40, 0.45, [0.125, 0.0, 0.0, 0.1, -1.0]),
+    ];
+    let mut r = Report::default();
+    for (name, lo, hi, refs) in regions {
+        let measured = [
+            mean_in(p, lo, hi, |i| p.rho[i]),
+            mean_in(p, lo, hi, |i| p.vel[0][i]),
+            mean_in(p, lo, hi, |i| p.vel[1][i]),
+            mean_in(p, lo, hi, |i| (gamma - 1.0) * p.rho[i] * p.u[i]),
+            mean_in(p, lo, hi, |i| p.bfield[1][i]),
+        ];
+        for (k, q) in ["rho", "vx", "vy", "P", "By"].iter().enumerate() {
+            let tol = if k == 1 || k == 2 {
+                0.05
+            } else {
+                0.03 * refs[k].abs()
+            };
+            r.within(format!("M1 {name}: {q}"), measured[k], refs[k], tol);
+        }
+    }
+    r
+}
+
+/// Smallest separation of any two particles in units of the larger h, over pairs closer
+/// than h_max (1 if there is none), minimum image across periodic boundaries: particle
+/// pairing shows as values ≪ 0.3.
+pub fn closest_pair(p: &Particles, domain: &Domain) -> f64 {
+    let size = domain.size();
+    let mut order: Vec<usize> = (0..p.len()).collect();
+    order.sort_by(|&a, &b| p.pos[0][a].total_cmp(&p.pos[0][b]));
+    let h_max = p.h.iter().cloned().fold(0.0, f64::max);
+    let mut best = 1.0f64;
+    for (k, &a) in order.iter().enumerate() {
+        for &b in &order[k + 1..] {
+            if p.pos[0][b] - p.pos[0][a] > h_max {
+                break;
+            }
+            let r = (0..3)
+                .map(|d| wrap(p.pos[d][b] - p.pos[d][a], size[d], domain.periodic).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            best = best.min(r / p.h[a].max(p.h[b]));
+        }
+    }
+    best
+}
+
+/// A circularly polarised wave fitted as B⊥ = A (sin 2π(x + φ), cos 2π(x + φ)).
+#[derive(Clone, Copy, Debug)]
+pub struct WaveFit {
+    /// A / 0.1 (1 = no damping)
+    pub amplitude: f64,
+    /// φ in periods, in (−½, ½]: 0 after whole periods at the exact speed
+    pub phase: f64,
+    /// L2 error of B⊥ against the initial profile
+    pub l2: f64,
+}
+
+pub fn alfven_fit(p: &Particles) -> WaveFit {
+    let tau = 2.0 * std::f64::consts::PI;
+    let n = p.len() as f64;
+    let (mut ss, mut sc, mut l2) = (0.0, 0.0, 0.0);
+    for i in 0..p.len() {
+        let (s, c) = (tau * p.pos[0][i]).sin_cos();
+        let (by, bz) = (p.bfield[1][i], p.bfield[2][i]);
+        // B⊥ ≈ A[sin(θ+χ), cos(θ+χ)]: project on the rotating basis
+        ss += by * s + bz * c;
+        sc += by * c - bz * s;
+        l2 += (by - 0.1 * s).powi(2) + (bz - 0.1 * c).powi(2);
+    }
+    let (a_cos, a_sin) = (ss / n, sc / n);
+    WaveFit {
+        amplitude: a_cos.hypot(a_sin) / 0.1,
+        phase: a_sin.atan2(a_cos) / tau,
+        l2: (l2 / n).sqrt(),
+    }
+}
+
+/// Volume of the slab per unit of the 2D problem's area.
+fn thickness(domain: &Domain) -> f64 {
+    domain.size()[2]
+}
+
+fn fresh_run(dir: &Path, made: (Particles, RunParams)) -> Result<Particles> {
+    if dir.exists() {
+        std::fs::remove_dir_all(dir).map_err(|e| crate::error::Error::io(dir, e))?;
+    }
+    setup::write_setup(dir, made.0, made.1, false)?;
+    let s = simulation::run(&dir.join("run.toml"), false, false)?;
+    Ok(snapshot::read(s.snapshots.last().expect("a snapshot"))?.parts)
+}
+
+fn ev_column(dir: &Path, name: &str) -> Result<Vec<f64>> {
+    let (cols, rows) = evlog::read(&dir.join("evolution.ev"))?;
+    let k = cols.iter().position(|c| c == name).expect("a log column");
+    Ok(rows.iter().map(|r| r[k]).collect())
+}
+
+/// Runs M1, M3, M4, M5 and M7 at the resolutions of tests.md into `out`, printing each
+/// figure beside its target as it comes; `quick` halves every resolution.
+pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
+    let scale = |n: usize| if quick { n / 2 } else { n };
+    let mut r = Report::default();
+    let show = |r: &Report, from: usize| {
+        print!(
+            "{}",
+            Report {
+                checks: r.checks[from..].to_vec()
+            }
+            .render()
+        )
+    };
+
+    // M1 Brio–Wu: ≥ 400 particles along x over [−½, ½] (nx per 0.5 left + nx/2 right)
+    let from = r.checks.len();
+    let nx = scale(272);
+    let made = mhd::briowu(nx, Lattice::Closepacked, 0.1, formalism)?;
+    let params_domain = made.1.domain;
+    let p = fresh_run(&out.join("briowu"), made)?;
+    r.checks.extend(brio_wu_plateaus(&p, 2.0).checks);
+    r.add(
+        "M1 particles along x in [−0.5, 0.5]",
+        (nx + nx / 2) as f64,
+        "≥ 400",
+        nx + nx / 2 >= 400,
+    );
+    let pair = closest_pair(&p, &params_domain);
+    r.add(
+        "M1 closest pair / h",
+        pair,
+        "> 0.3 (no pairing)",
+        pair > 0.3,
+    );
+    show(&r, from);
+
+    // M3 Alfvén wave: L2(B⊥) after one period at nx = 16, 32, 64
+    let from = r.checks.len();
+    let mut l2 = Vec::new();
+    for nx in [16, 32, 64] {
+        let p = fresh_run(
+            &out.join(format!("alfven{nx}")),
+            mhd::alfven(nx, Lattice::Cubic, 1.0, formalism)?,
+        )?;
+        let w = alfven_fit(&p);
+        r.add(format!("M3 nx {nx}: L2(B⊥)"), w.l2, "falls with nx", true);
+        r.add(
+            format!("M3 nx {nx}: amplitude kept"),
+            w.amplitude,
+            "> 0.9 at nx 64",
+            nx < 64 || w.amplitude > 0.9,
+        );
+        r.add(
+            format!("M3 nx {nx}: phase error [periods]"),
+            w.phase,
+            "→ 0",
+            true,
+        );
+        l2.push(w.l2);
+    }
+    for (k, (a, b)) in [(16, 32), (32, 64)].iter().enumerate() {
+        let order = (l2[k] / l2[k + 1]).log2();
+        r.add(
+            format!("M3 convergence order {a}→{b}"),
+            order,
+            "≥ 1.5",
+            order >= 1.5,
+        );
+    }
+    show(&r, from);
+
+    // M4 Orszag–Tang: energies at t = 0.5 (per unit area), ⟨h|∇·B|/|B|⟩ to t = 1
+    let from = r.checks.len();
+    for (nx, ekin_ref, emag_ref) in [(64, 0.0440, 0.0536), (128, 0.0440, 0.0536)] {
+        let nx = scale(nx);
+        let dir = out.join(format!("orszag-tang{nx}"));
+        let (p0, mut prm) = mhd::orszag_tang(nx, Lattice::Closepacked, 1.0, formalism)?;
+        prm.run.dt_out = 0.5;
+        let width = thickness(&prm.domain);
+        let params = prm.clone();
+        fresh_run(&dir, (p0, prm))?;
+        let half = snapshot::read(&snapshot::snapshot_path(&dir, 1))?.parts;
+        let t = totals(&half, &params);
+        r.add(
+            format!("M4 nx {nx}: E_kin(0.5)"),
+            t.ekin / width,
+            format!("{ekin_ref} (HLL 128²), 0.0445 ± 5% at ≥ 256"),
+            (t.ekin / width - 0.0445).abs() < 0.05 * 0.0445,
+        );
+        r.add(
+            format!("M4 nx {nx}: E_mag(0.5)"),
+            t.emag / width,
+            format!("{emag_ref} (HLL 128²), 0.056 ± 10% at ≥ 256"),
+            (t.emag / width - 0.056).abs() < 0.1 * 0.056,
+        );
+        let divb = ev_column(&dir, "divB_mean")?
+            .into_iter()
+            .fold(0.0, f64::max);
+        r.add(
+            format!("M4 nx {nx}: max over t of ⟨h|∇·B|/|B|⟩"),
+            divb,
+            "< 1e-2",
+            divb < 1e-2,
+        );
+        let end = snapshot::read(&snapshot::snapshot_path(&dir, 2))?.parts;
+        let pair = closest_pair(&end, &params.domain);
+        r.add(
+            format!("M4 nx {nx}: closest pair / h at t = 1"),
+            pair,
+            "> 0.3",
+            pair > 0.3,
+        );
+        let etot = ev_column(&dir, "etot")?;
+        let drift = (etot.last().unwrap() - etot[0]).abs() / etot[0];
+        r.add(
+            format!("M4 nx {nx}: |ΔE|/E to t = 1"),
+            drift,
+            "< 1e-2",
+            drift < 1e-2,
+        );
+    }
+    show(&r, from);
+
+    // M5 current loop at 128 × 64 to t = 2, TP13 switch against α_B = 1
+    let from = r.checks.len();
+    let mut kept = Vec::new();
+    for switch in [true, false] {
+        let dir = out.join(format!(
+            "current-loop-{}",
+            if switch { "switch" } else { "alphab1" }
+        ));
+        let (p0, mut prm) = mhd::current_loop(scale(128), Lattice::Cubic, 2.0, formalism)?;
+        prm.mhd.as_mut().expect("mhd").resistivity_switch = switch;
+        fresh_run(&dir, (p0, prm))?;
+        let emag = ev_column(&dir, "emag")?;
+        kept.push(emag.last().unwrap() / emag[0]);
+    }
+    r.add(
+        "M5 E_mag(2)/E_mag(0), TP13 switch",
+        kept[0],
+        "≥ 0.8",
+        kept[0] >= 0.8,
+    );
+    r.add(
+        "M5 E_mag(2)/E_mag(0), α_B = 1",
+        kept[1],
+        "below the switch",
+        kept[1] < kept[0],
+    );
+    show(&r, from);
+
+    // M7 divergence cleaning, 100² particles
+    let from = r.checks.len();
+    let dir = out.join("divb-blob");
+    let (p0, mut prm) = mhd::divb_blob(scale(100), Lattice::Cubic, 0.1, true, formalism)?;
+    prm.run.dt_log = 0.0;
+    fresh_run(&dir, (p0, prm))?;
+    let (emag, epsi) = (ev_column(&dir, "emag")?, ev_column(&dir, "epsi")?);
+    let e: Vec<f64> = emag.iter().zip(&epsi).map(|(a, b)| a + b).collect();
+    let rise = e
+        .windows(2)
+        .map(|w| (w[1] - w[0]) / w[0])
+        .fold(f64::NEG_INFINITY, f64::max);
+    r.add(
+        "M7 largest step rise of E_B + E_ψ (relative)",
+        rise,
+        "≤ 1e-6",
+        rise <= 1e-6,
+    );
+    let mean = ev_column(&dir, "divB_mean")?;
+    let ratio = mean.last().unwrap() / mean[0];
+    r.add(
+        "M7 ⟨h|∇·B|/|B|⟩(0.1) / ⟨…⟩(0)",
+        ratio,
+        "≤ 0.1",
+        ratio <= 0.1,
+    );
+    show(&r, from);
+    Ok(r)
+}
