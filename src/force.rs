@@ -106,7 +106,8 @@ struct ForceOut {
 /// Counts of one force pass.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ForceStats {
-    /// candidate pairs evaluated (the work of the pass)
+    /// pair lanes evaluated: every (a, b) of the candidate chunks a reaches, padding
+    /// included (the work of the pass; the neighbours proper are fewer)
     pub pairs: u64,
 }
 
@@ -268,6 +269,7 @@ fn force_group<'b, L: Lane>(
         (side, m, terms)
     });
     let with_mean = matches!(mag, Some((_, t)) if t.formalism == Formalism::AverageH);
+    let mut lanes = 0u64;
     let out = (node.start..node.end)
         .map(|i| {
             let xa_rel = cands.relative(parts, domain, i);
@@ -299,6 +301,7 @@ fn force_group<'b, L: Lane>(
             let mut macc = MhdAcc::<L>::default();
             let h_a = parts.h[i];
             cands.for_each_reachable(xa_rel, h_a, true, &periods, |ch| {
+                lanes += (ch.end - ch.start) as u64;
                 for c in (ch.start..ch.end).step_by(L::WIDTH) {
                     let d = std::array::from_fn(|k| {
                         min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
@@ -358,5 +361,5 @@ fn force_group<'b, L: Lane>(
             o
         })
         .collect();
-    (out, (cands.len() * (node.end - node.start)) as u64)
+    (out, lanes)
 }

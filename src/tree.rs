@@ -8,9 +8,9 @@ use crate::particles::Particles;
 use rayon::prelude::*;
 
 /// Largest number of particles in a leaf: the granularity of the candidate chunks.
-pub const LEAF_SIZE: usize = 16;
+pub const LEAF_SIZE: usize = 8;
 /// Largest number of particles in a group of the pair loops (one candidate gather each).
-pub const GROUP_SIZE: usize = 128;
+pub const GROUP_SIZE: usize = 256;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Node {

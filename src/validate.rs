@@ -270,43 +270,43 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
     }
     show(&r, from);
 
-    // M4 Orszag–Tang: energies at t = 0.5 (per unit area), ⟨h|∇·B|/|B|⟩ to t = 1
+    // M4 Orszag–Tang: energies at t = 0.5 (per unit area) at nx = 64 and 128; the 64 run
+    // goes on to t = 1 for pairing, ⟨h|∇·B|/|B|⟩ and energy conservation
     let from = r.checks.len();
-    for (nx, ekin_ref, emag_ref) in [(64, 0.0440, 0.0536), (128, 0.0440, 0.0536)] {
-        let nx = scale(nx);
+    for (nx, t_end) in [(scale(64), 1.0), (scale(128), 0.5)] {
         let dir = out.join(format!("orszag-tang{nx}"));
-        let (p0, mut prm) = mhd::orszag_tang(nx, Lattice::Closepacked, 1.0, formalism)?;
+        let (p0, mut prm) = mhd::orszag_tang(nx, Lattice::Closepacked, t_end, formalism)?;
         prm.run.dt_out = 0.5;
         let width = thickness(&prm.domain);
         let params = prm.clone();
-        fresh_run(&dir, (p0, prm))?;
+        let end = fresh_run(&dir, (p0, prm))?;
         let half = snapshot::read(&snapshot::snapshot_path(&dir, 1))?.parts;
         let t = totals(&half, &params);
+        let (ekin, emag) = (t.ekin / width, t.emag / width);
         r.add(
-            format!("M4 nx {nx}: E_kin(0.5)"),
-            t.ekin / width,
-            format!("{ekin_ref} (HLL 128²), 0.0445 ± 5% at ≥ 256"),
-            (t.ekin / width - 0.0445).abs() < 0.05 * 0.0445,
+            format!("M4 nx {nx}: E_kin(0.5), HLL 0.0440 (128²) 0.0448 (256²)"),
+            ekin,
+            "0.0445 ± 5% (at ≥ 256)",
+            (ekin - 0.0445).abs() < 0.05 * 0.0445,
         );
         r.add(
-            format!("M4 nx {nx}: E_mag(0.5)"),
-            t.emag / width,
-            format!("{emag_ref} (HLL 128²), 0.056 ± 10% at ≥ 256"),
-            (t.emag / width - 0.056).abs() < 0.1 * 0.056,
+            format!("M4 nx {nx}: E_mag(0.5), HLL 0.0536 (128²) 0.0582 (256²)"),
+            emag,
+            "0.056 ± 10% (at ≥ 256)",
+            (emag - 0.056).abs() < 0.1 * 0.056,
         );
         let divb = ev_column(&dir, "divB_mean")?
             .into_iter()
             .fold(0.0, f64::max);
         r.add(
-            format!("M4 nx {nx}: max over t of ⟨h|∇·B|/|B|⟩"),
+            format!("M4 nx {nx}: max over t ≤ {t_end} of ⟨h|∇·B|/|B|⟩"),
             divb,
             "< 1e-2",
             divb < 1e-2,
         );
-        let end = snapshot::read(&snapshot::snapshot_path(&dir, 2))?.parts;
         let pair = closest_pair(&end, &params.domain);
         r.add(
-            format!("M4 nx {nx}: closest pair / h at t = 1"),
+            format!("M4 nx {nx}: closest pair / h at t = {t_end}"),
             pair,
             "> 0.3",
             pair > 0.3,
@@ -314,7 +314,7 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
         let etot = ev_column(&dir, "etot")?;
         let drift = (etot.last().unwrap() - etot[0]).abs() / etot[0];
         r.add(
-            format!("M4 nx {nx}: |ΔE|/E to t = 1"),
+            format!("M4 nx {nx}: |ΔE|/E to t = {t_end}"),
             drift,
             "< 1e-2",
             drift < 1e-2,

@@ -212,3 +212,67 @@ fn morris_monaghan_switch_source_and_decay() {
     let e = rel_max_err(&p.dalpha, &expected);
     assert!(e < 5e-3, "dα/dt error {e}");
 }
+
+/// Moments ⟨rⁿ⟩ = ∫ rⁿ W d³r of the M4 kernel, in units of hⁿ.
+const MEAN_R: f64 = 31.0 / 35.0;
+const MEAN_R2: f64 = 0.9;
+const MEAN_R3: f64 = 1.007_936_507_936_508;
+
+/// U7: the sphNG viscosity (constant α = 1, β = 2α) in a 1D compression v_x = f(x) =
+/// −x − x³, where every pair approaches, against its continuum limit from a Taylor
+/// expansion of v_b: a_x = (2/5) α c ⟨r⟩ f'' − (10/7) α ⟨r²⟩ f' f'' and
+/// du/dt = (2/5) α c ⟨r⟩ f'² − (5/7) α ⟨r²⟩ f'³ + (3/7) α c ⟨r³⟩ (f''²/4 + f' f'''/3),
+/// each times the explicit 1/Ω of F̄ (spec §6.1). The pdV part of du/dt is −(P/ρ)∇·v with
+/// the density pass's own ∇·v (the same sum), removed exactly. An open 32³ lattice;
+/// particles 4h inside its faces.
+#[test]
+fn u7_viscosity_matches_its_continuum_limit() {
+    let nx = 32;
+    let mut sim = lattice_sim(
+        nx,
+        1.0,
+        |x| ([-x[0] - x[0].powi(3), 0.0, 0.0], 1.0),
+        |p| {
+            p.domain.periodic = false;
+            p.viscosity.alpha = 1.0;
+            p.conductivity.alpha_u = 0.0;
+        },
+    );
+    sim.evaluate().unwrap();
+    let p = &sim.parts;
+    let g = sim.params.eos.gamma;
+    let c = (g * (g - 1.0)).sqrt();
+    let inner: Vec<usize> = (0..p.len())
+        .filter(|&i| (0..3).all(|d| p.pos[d][i].abs() < 0.5 - 4.0 * p.h[i]))
+        .collect();
+    assert!(inner.len() > 1000);
+    let (mut ax, mut ax_exact, mut du, mut du_exact) = (vec![], vec![], vec![], vec![]);
+    let mut a_perp = 0.0f64;
+    for &i in &inner {
+        let x = p.pos[0][i];
+        let (f1, f2, f3) = (-1.0 - 3.0 * x * x, -6.0 * x, -6.0);
+        let h = p.h[i];
+        let (r1, r2, r3) = (MEAN_R * h, MEAN_R2 * h * h, MEAN_R3 * h.powi(3));
+        let omega_inv = 1.0 / p.omega[i];
+        ax.push(p.acc[0][i]);
+        ax_exact.push(omega_inv * (0.4 * c * r1 * f2 - 10.0 / 7.0 * r2 * f1 * f2));
+        // the code's du/dt less its pdV work −(P/ρ)∇·v = −(γ−1) u ∇·v
+        du.push(p.du[i] + (g - 1.0) * p.u[i] * p.divv[i]);
+        du_exact.push(
+            omega_inv
+                * (0.4 * c * r1 * f1 * f1 - 5.0 / 7.0 * r2 * f1.powi(3)
+                    + 3.0 / 7.0 * c * r3 * (f2 * f2 / 4.0 + f1 * f3 / 3.0)),
+        );
+        a_perp = a_perp.max(p.acc[1][i].abs()).max(p.acc[2][i].abs());
+    }
+    let e_a = rel_max_err(&ax, &ax_exact);
+    let e_u = rel_max_err(&du, &du_exact);
+    let scale_a = ax_exact.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    println!(
+        "U7: a_x {e_a:.2e}, du/dt (viscous part) {e_u:.2e}, a_y,z {:.2e}",
+        a_perp / scale_a
+    );
+    assert!(e_a < 5.7e-3, "viscous force {e_a}");
+    assert!(e_u < 1.4e-2, "viscous heating {e_u}");
+    assert!(a_perp < 1e-12 * scale_a, "transverse force {a_perp}");
+}
