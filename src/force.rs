@@ -5,7 +5,7 @@
 //! so the pairwise terms are antisymmetric to round-off and no thread writes another's slot.
 
 use crate::eos::{evolves_u, pressure_sound_speed};
-use crate::neighbours::{gather, CandidateList, Candidates, Search};
+use crate::neighbours::{map_groups, CandidateList, Candidates};
 use crate::params::{Domain, Formalism, MhdParams, PsiForm, RunParams};
 use crate::particles::Particles;
 use crate::tree::Tree;
@@ -141,26 +141,17 @@ pub fn compute_forces<L: Lane>(
             };
             (m, terms)
         });
-        tree.groups
-            .par_iter()
-            .zip(lists)
-            .map_init(Bump::new, |bump, (&g, list)| {
-                bump.reset();
-                let cands = match list {
-                    Some(list) => Candidates::build(bump, list, tree, parts, domain, g),
-                    None => gather(bump, tree, parts, domain, g, Search::Mutual { margin: 1.0 }),
-                };
-                let ctx = GroupCtx {
-                    parts,
-                    th: &th,
-                    mag: mag.as_ref().map(|(m, t)| (*m, t)),
-                    tree,
-                    domain,
-                    diss: &diss,
-                };
-                force_group::<L>(bump, &cands, &ctx, g)
-            })
-            .collect()
+        let ctx = GroupCtx {
+            parts,
+            th: &th,
+            mag: mag.as_ref().map(|(m, t)| (*m, t)),
+            tree,
+            domain,
+            diss: &diss,
+        };
+        map_groups(tree, parts, domain, lists, |bump, cands, g| {
+            force_group::<L>(bump, cands, &ctx, g)
+        })
     };
     let mut stats = ForceStats::default();
     let evolve_u = evolves_u(&prm.eos);

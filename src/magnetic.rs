@@ -4,7 +4,7 @@
 //! the Tricco & Price (2013) resistivity switch α_B = clamp(h|∇B|/|B|, 0, 1) (spec §6.2),
 //! which the force pass needs for every neighbour, hence a pass of its own.
 
-use crate::neighbours::{gather, CandidateList, Candidates, Search};
+use crate::neighbours::{map_groups, CandidateList, Candidates};
 use crate::params::{Domain, MhdParams};
 use crate::particles::Particles;
 use crate::tree::Tree;
@@ -40,18 +40,9 @@ pub fn compute_field_gradients<L: Lane>(
     }
     let groups: Vec<Vec<FieldOut>> = {
         let parts = &*parts;
-        tree.groups
-            .par_iter()
-            .zip(lists)
-            .map_init(Bump::new, |bump, (&g, list)| {
-                bump.reset();
-                let cands = match list {
-                    Some(list) => Candidates::build(bump, list, tree, parts, domain, g),
-                    None => gather(bump, tree, parts, domain, g, Search::Mutual { margin: 1.0 }),
-                };
-                field_group::<L>(bump, &cands, parts, tree, domain, mhd, g)
-            })
-            .collect()
+        map_groups(tree, parts, domain, lists, |bump, cands, g| {
+            field_group::<L>(bump, cands, parts, tree, domain, mhd, g)
+        })
     };
     for (&g, out) in tree.groups.iter().zip(&groups) {
         let node = &tree.nodes[g];

@@ -197,6 +197,31 @@ pub fn gather<'b>(
     Candidates::build(bump, &list, tree, parts, domain, group)
 }
 
+/// Runs `f` on every group of the tree in parallel (in `tree.groups` order), each with its
+/// candidate cache built from the density pass's list (`None`: a fresh walk for the force
+/// pass's pairs) in a per-task arena: the loop of the field and force passes.
+pub fn map_groups<T: Send>(
+    tree: &Tree,
+    parts: &Particles,
+    domain: &Domain,
+    lists: &[Option<CandidateList>],
+    f: impl for<'b> Fn(&'b Bump, &Candidates<'b>, usize) -> T + Sync,
+) -> Vec<T> {
+    use rayon::prelude::*;
+    tree.groups
+        .par_iter()
+        .zip(lists)
+        .map_init(Bump::new, |bump, (&g, list)| {
+            bump.reset();
+            let cands = match list {
+                Some(list) => Candidates::build(bump, list, tree, parts, domain, g),
+                None => gather(bump, tree, parts, domain, g, Search::Mutual { margin: 1.0 }),
+            };
+            f(bump, &cands, g)
+        })
+        .collect()
+}
+
 impl<'b> Candidates<'b> {
     /// Fills the cache from a candidate list at the particles' current positions and h.
     pub fn build(
