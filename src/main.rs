@@ -133,6 +133,7 @@ enum Problem {
     /// Brio–Wu MHD shock tube, thin periodic slab (tests.md M1; default --nx 256, t 0.1)
     Briowu(MhdArgs),
     /// Ryu & Jones 2a, seven discontinuities (tests.md M2; default --nx 256, t 0.2)
+    #[command(name = "ryu-jones-2a")]
     RyuJones2a(MhdArgs),
     /// Circularly polarised Alfvén wave along x (tests.md M3; default --nx 32 per
     /// wavelength, t 1 = one period)
