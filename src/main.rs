@@ -181,8 +181,9 @@ struct MhdArgs {
     /// end time (default: the standard one of the test)
     #[arg(long)]
     t_end: Option<f64>,
-    /// particle arrangement (default: cubic for the smooth problems, alfven, current-loop and
-    /// divb-blob, where it is in exact equilibrium; close packed for those with shocks)
+    /// particle arrangement (default: cubic for alfven, current-loop, divb-blob, where it is
+    /// in exact equilibrium, and for orszag-tang, where close packing pairs particles; close
+    /// packed for the shock tubes and the rotor)
     #[arg(long, value_enum)]
     lattice: Option<setup::Lattice>,
     /// MHD formalism of the anisotropic force and induction equations
@@ -270,7 +271,7 @@ fn execute(cli: Cli) -> Result<()> {
                 Problem::Briowu(a) => mhd_setup(a, 256, 0.1, CP, mhd::briowu)?,
                 Problem::RyuJones2a(a) => mhd_setup(a, 256, 0.2, CP, mhd::ryu_jones_2a)?,
                 Problem::Alfven(a) => mhd_setup(a, 32, 1.0, CUBIC, mhd::alfven)?,
-                Problem::OrszagTang(a) => mhd_setup(a, 128, 1.0, CP, mhd::orszag_tang)?,
+                Problem::OrszagTang(a) => mhd_setup(a, 128, 1.0, CUBIC, mhd::orszag_tang)?,
                 Problem::CurrentLoop(a) => mhd_setup(a, 128, 2.0, CUBIC, mhd::current_loop)?,
                 Problem::Rotor(a) => mhd_setup(a, 128, 0.15, CP, mhd::rotor)?,
                 Problem::DivbBlob { args, at_rest } => {

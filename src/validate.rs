@@ -275,7 +275,7 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
     let from = r.checks.len();
     for (nx, t_end) in [(scale(64), 1.0), (scale(128), 0.5)] {
         let dir = out.join(format!("orszag-tang{nx}"));
-        let (p0, mut prm) = mhd::orszag_tang(nx, Lattice::Closepacked, t_end, formalism)?;
+        let (p0, mut prm) = mhd::orszag_tang(nx, Lattice::Cubic, t_end, formalism)?;
         prm.run.dt_out = 0.5;
         let width = thickness(&prm.domain);
         let params = prm.clone();
