@@ -2,7 +2,7 @@
 //! Sums run over particles in index order, so they do not depend on the thread count.
 
 use crate::eos::pressure_sound_speed;
-use crate::force::{cleaning_speed, psi_physical};
+use crate::magnetic::{cleaning_speed, psi_of};
 use crate::params::RunParams;
 use crate::particles::Particles;
 
@@ -30,7 +30,7 @@ pub struct Totals {
 
 /// h|∇·B|/|B| of particle i (0 where B = 0): the divergence-error measure of the log.
 pub fn divb_error(p: &Particles, i: usize) -> f64 {
-    let b = (0..3).map(|d| p.bfield[d][i].powi(2)).sum::<f64>().sqrt();
+    let b = p.b2(i).sqrt();
     if b > 0.0 {
         p.h[i] * p.divb[i].abs() / b
     } else {
@@ -66,13 +66,13 @@ pub fn totals(p: &Particles, prm: &RunParams) -> Totals {
         }
         if let (true, Some(mhd)) = (p.mhd, &prm.mhd) {
             let rho = p.rho[i];
-            let b2: f64 = (0..3).map(|d| p.bfield[d][i].powi(2)).sum();
+            let b2 = p.b2(i);
             t.emag += 0.5 * m * b2 / rho;
             if mhd.cleaning {
                 // E_ψ = Σ m ψ²/(2 ρ c_h²) (spec §7)
                 let (_, c) = pressure_sound_speed(&prm.eos, rho, p.u[i]);
                 let c_h = cleaning_speed(c, b2, rho, mhd);
-                let psi = psi_physical(p.psi[i], c_h, mhd);
+                let psi = psi_of(p, i, c, mhd);
                 if c_h > 0.0 {
                     t.epsi += 0.5 * m * psi * psi / (rho * c_h * c_h);
                 }

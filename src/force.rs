@@ -1,10 +1,12 @@
 //! The force pass: grad-h pressure force and pdV work, artificial viscosity and
 //! conductivity (spec equations.md §3, §6.1, §6.3), the Morris & Monaghan (1997) switch,
 //! and in MHD runs every magnetic term (§4–7: Lorentz force with the Børve correction,
-//! induction in either formalism, cleaning, resistivity) and dψ/dt. Gather form over r_ab < 2 max(h_a, h_b): each particle sums every pair itself,
-//! so the pairwise terms are antisymmetric to round-off and no thread writes another's slot.
+//! induction in either formalism, cleaning, resistivity) and dψ/dt. Gather form over
+//! r_ab < 2 max(h_a, h_b): each particle sums every pair itself, so the pairwise terms are
+//! antisymmetric to round-off and no thread writes another's slot.
 
 use crate::eos::{evolves_u, pressure_sound_speed};
+use crate::magnetic::{cleaning_speed, magnetosonic_speed, psi_of};
 use crate::neighbours::{map_groups, CandidateList, Candidates};
 use crate::params::{Domain, Formalism, MhdParams, PsiForm, RunParams};
 use crate::particles::Particles;
@@ -53,23 +55,6 @@ struct Magnetic {
     four_c2_rho_inv: Vec<f64>,
 }
 
-/// The cleaning speed c_h = f_clean sqrt(c² + v_A²) (spec §7).
-pub fn cleaning_speed(c_sound: f64, b2: f64, rho: f64, mhd: &MhdParams) -> f64 {
-    mhd.f_clean * (c_sound * c_sound + b2 / rho).sqrt()
-}
-
-/// ψ itself from the evolved cleaning variable.
-pub fn psi_physical(psi: f64, c_h: f64, mhd: &MhdParams) -> f64 {
-    match mhd.psi_form {
-        PsiForm::OverCh => c_h * psi,
-        PsiForm::Psi => psi,
-    }
-}
-
-fn b2(parts: &Particles, i: usize) -> f64 {
-    (0..3).map(|d| parts.bfield[d][i].powi(2)).sum()
-}
-
 fn magnetic(parts: &Particles, th: &Thermo, mhd: &MhdParams) -> Magnetic {
     let n = parts.len();
     let rho2 = |i: usize| parts.rho[i] * parts.rho[i];
@@ -79,16 +64,17 @@ fn magnetic(parts: &Particles, th: &Thermo, mhd: &MhdParams) -> Magnetic {
             Formalism::AverageH => per_particle(n, &|i| 1.0 / rho2(i)),
             Formalism::Standard => omega_rho2_inv.clone(),
         },
-        pmag_term: per_particle(n, &|i| 0.5 * b2(parts, i) * omega_rho2_inv[i]),
+        pmag_term: per_particle(n, &|i| 0.5 * parts.b2(i) * omega_rho2_inv[i]),
         psi_term: per_particle(n, &|i| {
             if mhd.cleaning {
-                let c_h = cleaning_speed(th.c_sound[i], b2(parts, i), parts.rho[i], mhd);
-                psi_physical(parts.psi[i], c_h, mhd) * omega_rho2_inv[i]
+                psi_of(parts, i, th.c_sound[i], mhd) * omega_rho2_inv[i]
             } else {
                 0.0
             }
         }),
-        cw2: per_particle(n, &|i| th.c_sound[i].powi(2) + b2(parts, i) / parts.rho[i]),
+        cw2: per_particle(n, &|i| {
+            magnetosonic_speed(th.c_sound[i], parts.b2(i), parts.rho[i]).powi(2)
+        }),
         four_c2_rho_inv: per_particle(n, &|i| 4.0 * th.c_sound[i].powi(2) / parts.rho[i]),
         omega_rho2_inv,
     }
@@ -172,10 +158,8 @@ pub fn compute_forces<L: Lane>(
         }
     }
     let v = prm.viscosity;
-    let signal_speed = |i: usize| match &prm.mhd {
-        Some(_) => (th.c_sound[i].powi(2) + b2(parts, i) / parts.rho[i]).sqrt(),
-        None => th.c_sound[i],
-    };
+    // sqrt(c² + v_A²), which is c without a field
+    let signal_speed = |i: usize| magnetosonic_speed(th.c_sound[i], parts.b2(i), parts.rho[i]);
     parts.dalpha = per_particle(parts.len(), &|i| {
         if v.switch {
             // Morris & Monaghan (1997), sphNG form (spec §6.1): τ = h / (0.2 v_s)
@@ -191,7 +175,7 @@ pub fn compute_forces<L: Lane>(
                 return 0.0;
             }
             // Tricco & Price (2012), spec §7; c_h varies, so the ψ/c_h form is the default
-            let c_h = cleaning_speed(th.c_sound[i], b2(parts, i), parts.rho[i], mhd);
+            let c_h = cleaning_speed(th.c_sound[i], parts.b2(i), parts.rho[i], mhd);
             let psi = parts.psi[i];
             let source = match mhd.psi_form {
                 PsiForm::OverCh => c_h,

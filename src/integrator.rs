@@ -4,6 +4,7 @@
 
 use crate::eos::{evolves_u, pressure_sound_speed};
 use crate::error::Result;
+use crate::magnetic::magnetosonic_speed;
 use crate::params::RunParams;
 use crate::particles::Particles;
 use rayon::prelude::*;
@@ -18,6 +19,9 @@ type Bounds = Option<(f64, f64)>;
 
 /// The variables the integrator evolves besides the positions, each with its derivative
 /// (spec §11: v, u when evolved, α with the switch, B/ρ and ψ in MHD), in a fixed order.
+/// Where u sits in the [`evolved`] list when it is evolved: after the three velocities.
+const U_SLOT: usize = 3;
+
 fn evolved<'p>(
     p: &'p mut Particles,
     prm: &RunParams,
@@ -40,6 +44,7 @@ fn evolved<'p>(
         out.push((v, a, None));
     }
     if evolves_u(&prm.eos) {
+        debug_assert_eq!(out.len(), U_SLOT);
         out.push((u, du, None));
     }
     if prm.viscosity.switch {
@@ -143,8 +148,7 @@ pub fn rkf_step(
                 a1 += p.acc[d][i] * p.acc[d][i];
             }
             if evolve_u {
-                // u follows the velocities in the evolved order
-                err = err.max((s.y0[3].1[i] - p.du[i]).abs());
+                err = err.max((s.y0[U_SLOT].1[i] - p.du[i]).abs());
             }
             let eps = E1 * dt * err;
             let dt_err = if eps > 0.0 {
@@ -173,13 +177,9 @@ pub fn courant(p: &Particles, prm: &RunParams, i: usize) -> f64 {
     let (_, c) = pressure_sound_speed(&prm.eos, p.rho[i], p.u[i]);
     let (c_f, alpha_hat, clean) = match (&prm.mhd, p.mhd) {
         (Some(m), true) => {
-            let b2: f64 = (0..3).map(|d| p.bfield[d][i].powi(2)).sum();
             let f = if m.cleaning { m.f_clean.max(1.0) } else { 1.0 };
-            (
-                (c * c + b2 / p.rho[i]).sqrt(),
-                p.alpha[i].max(p.alpha_b[i]),
-                f,
-            )
+            let c_f = magnetosonic_speed(c, p.b2(i), p.rho[i]);
+            (c_f, p.alpha[i].max(p.alpha_b[i]), f)
         }
         _ => (c, p.alpha[i], 1.0),
     };

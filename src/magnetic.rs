@@ -5,13 +5,41 @@
 //! which the force pass needs for every neighbour, hence a pass of its own.
 
 use crate::neighbours::{map_groups, CandidateList, Candidates};
-use crate::params::{Domain, MhdParams};
+use crate::params::{Domain, MhdParams, PsiForm};
 use crate::particles::Particles;
 use crate::tree::Tree;
 use bumpalo::Bump;
 use lodestar_kernels::mhd::FieldGradientSums;
 use lodestar_kernels::{min_image, Lane};
 use rayon::prelude::*;
+
+/// sqrt(c² + v_A²) = sqrt(c² + B²/ρ) (μ0 = 1): the fast speed across the field, the
+/// signal speed of the switches and of the timestep (spec §6.1, §11).
+pub fn magnetosonic_speed(c_sound: f64, b2: f64, rho: f64) -> f64 {
+    (c_sound * c_sound + b2 / rho).sqrt()
+}
+
+/// The cleaning speed c_h = f_clean sqrt(c² + v_A²) (spec §7).
+pub fn cleaning_speed(c_sound: f64, b2: f64, rho: f64, mhd: &MhdParams) -> f64 {
+    mhd.f_clean * magnetosonic_speed(c_sound, b2, rho)
+}
+
+/// ψ itself from the evolved cleaning variable ψ/c_h or ψ (`mhd.psi_form`).
+pub fn psi_physical(psi: f64, c_h: f64, mhd: &MhdParams) -> f64 {
+    match mhd.psi_form {
+        PsiForm::OverCh => c_h * psi,
+        PsiForm::Psi => psi,
+    }
+}
+
+/// ψ of particle i, whose sound speed is `c_sound`.
+pub fn psi_of(p: &Particles, i: usize, c_sound: f64, mhd: &MhdParams) -> f64 {
+    psi_physical(
+        p.psi[i],
+        cleaning_speed(c_sound, p.b2(i), p.rho[i], mhd),
+        mhd,
+    )
+}
 
 /// What the pass gives one particle: ∇·B, ∇×B and α_B.
 #[derive(Clone, Copy)]

@@ -149,6 +149,15 @@ impl Particles {
         arrays
     }
 
+    /// |B|² of particle i (0 without MHD arrays).
+    pub fn b2(&self, i: usize) -> f64 {
+        if self.mhd {
+            (0..3).map(|d| self.bfield[d][i].powi(2)).sum()
+        } else {
+            0.0
+        }
+    }
+
     /// Allocates the MHD arrays (zero field) for the current particles.
     pub fn enable_mhd(&mut self) {
         if self.mhd {

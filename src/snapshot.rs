@@ -4,7 +4,7 @@
 
 use crate::eos::{ieos, pressure_sound_speed};
 use crate::error::{Error, Result};
-use crate::force::{cleaning_speed, psi_physical};
+use crate::magnetic::psi_of;
 use crate::params::{EosKind, EosParams, RunParams};
 use crate::particles::Particles;
 use crate::units::Units;
@@ -203,8 +203,7 @@ fn write_file(
             .iter()
             .map(|&i| {
                 let (_, c) = pressure_sound_speed(&params.eos, p.rho[i], p.u[i]);
-                let b2 = (0..3).map(|d| p.bfield[d][i].powi(2)).sum();
-                psi_physical(p.psi[i], cleaning_speed(c, b2, p.rho[i], mhd), mhd)
+                psi_of(p, i, c, mhd)
             })
             .collect();
         array(&g, "psi", &psi)?;
