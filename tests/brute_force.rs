@@ -10,26 +10,8 @@ use lodestar_kernels::cubic::dwdr;
 #[test]
 fn force_pass_equals_direct_summation_of_the_spec_equations() {
     let nx = 10;
-    let mut sim = lattice_sim(
-        nx,
-        1.0,
-        |x| {
-            let v = [
-                0.3 * (TAU * x[1]).sin(),
-                -0.2 * (TAU * x[0]).cos(),
-                0.4 * (TAU * x[2]).sin(),
-            ];
-            (v, 1.0 + 0.3 * (TAU * x[0]).sin())
-        },
-        |p| p.viscosity.alpha = 0.7,
-    );
-    for i in 0..sim.parts.len() {
-        for d in 0..3 {
-            let s = ((i * (d + 3)) as f64 * 0.754_877_666).fract() - 0.5;
-            sim.parts.pos[d][i] += 0.25 / nx as f64 * s;
-        }
-        sim.parts.alpha[i] = 0.2 + 0.8 * (i as f64 * 0.618_034).fract();
-    }
+    let mut sim = lattice_sim(nx, 1.0, shearing_state, |p| p.viscosity.alpha = 0.7);
+    perturb(&mut sim, nx);
     sim.evaluate().unwrap();
     let p = &sim.parts;
     let g = sim.params.eos.gamma;

@@ -7,28 +7,17 @@
 
 mod common;
 use common::*;
-use lodestar::force::{cleaning_speed, psi_physical};
+use lodestar::magnetic::{cleaning_speed, psi_physical};
 use lodestar::params::{Formalism, MhdParams, ResistivitySignal};
 use lodestar::simulation::Simulation;
 use lodestar_kernels::cubic::dwdr;
-
-fn frac(k: f64) -> f64 {
-    (k * 0.754_877_666).fract() - 0.5
-}
 
 fn perturbed_sim(tweak: impl FnOnce(&mut MhdParams)) -> Simulation {
     let nx = 10;
     let mut sim = mhd_lattice_sim(
         nx,
         1.0,
-        |x| {
-            let v = [
-                0.3 * (TAU * x[1]).sin(),
-                -0.2 * (TAU * x[0]).cos(),
-                0.4 * (TAU * x[2]).sin(),
-            ];
-            (v, 1.0 + 0.3 * (TAU * x[0]).sin())
-        },
+        shearing_state,
         |_| [0.0; 3],
         |p| {
             p.viscosity.alpha = 0.7;
@@ -36,12 +25,7 @@ fn perturbed_sim(tweak: impl FnOnce(&mut MhdParams)) -> Simulation {
             tweak(p.mhd.as_mut().unwrap());
         },
     );
-    for i in 0..sim.parts.len() {
-        for d in 0..3 {
-            sim.parts.pos[d][i] += 0.25 / nx as f64 * frac((i * (d + 3)) as f64);
-        }
-        sim.parts.alpha[i] = 0.2 + 0.8 * (i as f64 * 0.618_034).fract();
-    }
+    perturb(&mut sim, nx);
     set_field(&mut sim, |x| {
         [
             0.8 * (TAU * x[1]).cos() + 0.3,

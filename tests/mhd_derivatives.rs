@@ -4,7 +4,8 @@
 
 mod common;
 use common::*;
-use lodestar::force::{cleaning_speed, compute_forces};
+use lodestar::force::compute_forces;
+use lodestar::magnetic::cleaning_speed;
 use lodestar::magnetic::compute_field_gradients;
 use lodestar::params::{Formalism, RunParams};
 use lodestar::simulation::Simulation;

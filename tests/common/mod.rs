@@ -65,3 +65,29 @@ pub fn set_field(sim: &mut Simulation, field: impl Fn([f64; 3]) -> [f64; 3]) {
     }
     sim.init_field().unwrap();
 }
+
+/// A quasi-random number in [−½, ½) from an integer seed (golden-ratio sequence).
+pub fn frac(k: f64) -> f64 {
+    (k * 0.754_877_666).fract() - 0.5
+}
+
+/// The shearing, compressing state of the brute-force tests: (v, u) at x.
+pub fn shearing_state(x: [f64; 3]) -> ([f64; 3], f64) {
+    let v = [
+        0.3 * (TAU * x[1]).sin(),
+        -0.2 * (TAU * x[0]).cos(),
+        0.4 * (TAU * x[2]).sin(),
+    ];
+    (v, 1.0 + 0.3 * (TAU * x[0]).sin())
+}
+
+/// Moves every particle of an nx³ lattice by up to ±⅛ of the spacing per axis and gives
+/// each its own α in [0.2, 1): varying h and dissipation for the brute-force tests.
+pub fn perturb(sim: &mut Simulation, nx: usize) {
+    for i in 0..sim.parts.len() {
+        for d in 0..3 {
+            sim.parts.pos[d][i] += 0.25 / nx as f64 * frac((i * (d + 3)) as f64);
+        }
+        sim.parts.alpha[i] = 0.2 + 0.8 * (i as f64 * 0.618_034).fract();
+    }
+}
