@@ -2,7 +2,7 @@
 //! Sums run over particles in index order, so they do not depend on the thread count.
 
 use crate::eos::pressure_sound_speed;
-use crate::magnetic::{cleaning_speed, psi_of};
+use crate::magnetic::{cleaning_speed, psi_physical};
 use crate::params::RunParams;
 use crate::particles::Particles;
 
@@ -72,7 +72,7 @@ pub fn totals(p: &Particles, prm: &RunParams) -> Totals {
                 // E_ψ = Σ m ψ²/(2 ρ c_h²) (spec §7)
                 let (_, c) = pressure_sound_speed(&prm.eos, rho, p.u[i]);
                 let c_h = cleaning_speed(c, b2, rho, mhd);
-                let psi = psi_of(p, i, c, mhd);
+                let psi = psi_physical(p.psi[i], c_h, mhd);
                 if c_h > 0.0 {
                     t.epsi += 0.5 * m * psi * psi / (rho * c_h * c_h);
                 }
