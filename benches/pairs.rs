@@ -37,7 +37,7 @@ fn density<L: Lane>(c: &Cache) -> f64 {
     for i in (0..N).step_by(L::WIDTH) {
         let d = std::array::from_fn(|k| L::splat(0.01) - L::load(&c.pos[k], i));
         let dv = std::array::from_fn(|k| L::splat(0.1) - L::load(&c.vel[k], i));
-        acc.add(d, dv, L::load(&c.mass, i), h_inv);
+        let _ = acc.add(d, dv, L::load(&c.mass, i), h_inv);
     }
     acc.finish(0.05).rho_sum
 }

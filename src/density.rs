@@ -27,6 +27,7 @@ struct Converged {
     omega: f64,
     divv: f64,
     curlv: [f64; 3],
+    zeta: f64,
     neighbours: usize,
     iterations: usize,
     bisected: bool,
@@ -56,7 +57,8 @@ struct Solve {
     done: Option<Converged>,
 }
 
-/// Solves h–ρ for every particle (starting from the current h) and stores h, ρ, Ω, ∇·v, ∇×v.
+/// Solves h–ρ for every particle (starting from the current h) and stores h, ρ, Ω, ∇·v, ∇×v,
+/// and with `softening` (self-gravity) the ζ term.
 /// Returns the statistics and, per group (in `tree.groups` order), the candidate list that
 /// also covers the force pass's pairs while no h grew by more than [`REACH_MARGIN`].
 pub fn compute_density<L: Lane>(
@@ -64,6 +66,7 @@ pub fn compute_density<L: Lane>(
     tree: &Tree,
     domain: &Domain,
     prm: &DensityParams,
+    softening: bool,
 ) -> Result<(DensityStats, Vec<Option<CandidateList>>)> {
     let h_before = parts.h.clone();
     let solved: Vec<(Vec<Converged>, Option<CandidateList>)> = {
@@ -72,7 +75,7 @@ pub fn compute_density<L: Lane>(
             .par_iter()
             .map_init(Bump::new, |bump, &g| {
                 bump.reset();
-                solve_group::<L>(bump, parts, tree, domain, prm, g)
+                solve_group::<L>(bump, parts, tree, domain, prm, softening, g)
             })
             .collect::<Result<_>>()?
     };
@@ -89,6 +92,7 @@ pub fn compute_density<L: Lane>(
             parts.rho[i] = c.rho;
             parts.omega[i] = c.omega;
             parts.divv[i] = c.divv;
+            parts.zeta[i] = c.zeta;
             for d in 0..3 {
                 parts.curlv[d][i] = c.curlv[d];
             }
@@ -117,6 +121,7 @@ fn solve_group<L: Lane>(
     tree: &Tree,
     domain: &Domain,
     prm: &DensityParams,
+    softening: bool,
     group: usize,
 ) -> Result<(Vec<Converged>, Option<CandidateList>)> {
     let node = &tree.nodes[group];
@@ -186,7 +191,11 @@ fn solve_group<L: Lane>(
                             min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
                         });
                         let dv = std::array::from_fn(|k| va[k] - L::load(vel[k], c));
-                        acc.add(d, dv, L::load(mass, c), h_inv);
+                        let mb = L::load(mass, c);
+                        let q = acc.add(d, dv, mb, h_inv);
+                        if softening {
+                            acc.add_softening(q, mb);
+                        }
                     }
                 });
                 acc.finish(h)
@@ -261,6 +270,8 @@ fn iterate(
         omega,
         divv: -scale * res.divv_sum,
         curlv: res.curlv_sum.map(|c| scale * c),
+        // ζ = −(h/(3ρ)) Σ m_b χ(q)/h² (spec §2)
+        zeta: -res.chi_sum / (3.0 * rho_h * h),
         neighbours: res.count,
         iterations: s.iterations,
         bisected: s.bisecting,

@@ -38,8 +38,8 @@ pub fn divb_error(p: &Particles, i: usize) -> f64 {
     }
 }
 
-/// Totals of the gas: kinetic, thermal, magnetic and cleaning energies (no gravity, no
-/// sinks yet), momenta, extremes and the divergence error.
+/// Totals of the gas: kinetic, thermal, magnetic, gravitational and cleaning energies,
+/// momenta, extremes and the divergence error.
 pub fn totals(p: &Particles, prm: &RunParams) -> Totals {
     let mut t = Totals {
         dt_min: f64::INFINITY,
@@ -53,6 +53,8 @@ pub fn totals(p: &Particles, prm: &RunParams) -> Totals {
         let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
         t.ekin += 0.5 * m * v2;
         t.etherm += m * p.u[i];
+        // E_grav = ½ Σ m Φ (spec §8); Φ is zero without self-gravity
+        t.epot += 0.5 * m * p.gpot[i];
         for (p, v) in t.momentum.iter_mut().zip(v) {
             *p += m * v;
         }

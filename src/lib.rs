@@ -16,6 +16,7 @@ pub mod eos;
 pub mod error;
 pub mod evlog;
 pub mod force;
+pub mod gravity;
 pub mod integrator;
 pub mod magnetic;
 pub mod morton;

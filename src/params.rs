@@ -22,6 +22,12 @@ pub struct RunParams {
     /// magnetic fields; absent for pure hydrodynamics
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mhd: Option<MhdParams>,
+    /// self-gravity; absent for none
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<GravityParams>,
+    /// sink particles (creation and accretion); absent for none
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sinks: Option<SinkParams>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -153,6 +159,52 @@ pub struct MhdParams {
     pub resistivity_signal: ResistivitySignal,
 }
 
+/// `gravity.boundary`: how separations are taken in a periodic box (spec §8).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GravityBoundary {
+    /// nearest periodic image, no Ewald sum (sphNG and Phantom)
+    MinimumImage,
+    /// open space: separations as the positions give them, even when the hydrodynamics is
+    /// periodic (a cloud in a box of external medium)
+    Isolated,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GravityParams {
+    /// tree opening angle θ: a node of size s at distance d is opened when s/d > θ (sphNG 0.5)
+    pub theta: f64,
+    pub boundary: GravityBoundary,
+}
+
+impl Default for GravityParams {
+    fn default() -> Self {
+        GravityParams {
+            theta: 0.5,
+            boundary: GravityBoundary::MinimumImage,
+        }
+    }
+}
+
+/// Sink particles (Bate, Bonnell & Price 1995; spec §9).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SinkParams {
+    /// whether gas may form new sinks
+    pub create: bool,
+    /// creation density threshold ρ_crit [code units] (paper: 1e-10 g/cm³)
+    pub rho_crit: f64,
+    /// accretion radius of new sinks [code units] (paper: 1 au)
+    pub r_acc: f64,
+    /// no sink forms within r_crit of an existing one (≥ r_acc)
+    pub r_crit: f64,
+    /// gravitational softening of new sinks [code units] (0: point masses, as sphNG)
+    pub h_soft: f64,
+    /// the RKF1(2) tolerance for sinks (sphNG: 1e-9)
+    pub tol: f64,
+}
+
 impl MhdParams {
     /// The paper's settings (§2.1): average-h, χ = 1, cleaning with σ = 0.8, the TP13 switch
     /// with α_B ∈ [0, 1] and the fast-speed signal velocity.
@@ -244,6 +296,16 @@ impl RunParams {
             range("mhd.alpha_b_min", m.alpha_b_min, 0.0, 10.0)?;
             range("mhd.alpha_b_max", m.alpha_b_max, m.alpha_b_min, 10.0)?;
             range("mhd.alpha_b", m.alpha_b, 0.0, 10.0)?;
+        }
+        if let Some(g) = &self.gravity {
+            range("gravity.theta", g.theta, 0.0, 2.0)?;
+        }
+        if let Some(s) = &self.sinks {
+            positive("sinks.rho_crit", s.rho_crit, false)?;
+            positive("sinks.r_acc", s.r_acc, false)?;
+            range("sinks.r_crit", s.r_crit, s.r_acc, f64::MAX)?;
+            positive("sinks.h_soft", s.h_soft, true)?;
+            range("sinks.tol", s.tol, 1e-16, 1.0)?;
         }
         Ok(())
     }

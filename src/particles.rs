@@ -26,6 +26,10 @@ pub struct Particles {
     pub omega: Vec<f64>,
     pub divv: Vec<f64>,
     pub curlv: [Vec<f64>; 3],
+    /// gravitational grad-h term ζ = (∂h/∂ρ) Σ_b m_b ∂φ_ab/∂h (spec §2; self-gravity only)
+    pub zeta: Vec<f64>,
+    /// gravitational potential Φ_a of the gas and sinks at the particle (E_grav = ½ Σ m Φ)
+    pub gpot: Vec<f64>,
     // --- derivatives: the latest evaluation (FSAL k1 of the next step) ---
     pub acc: [Vec<f64>; 3],
     pub du: Vec<f64>,
@@ -111,6 +115,8 @@ impl Particles {
             &mut self.rho,
             &mut self.omega,
             &mut self.divv,
+            &mut self.zeta,
+            &mut self.gpot,
             cx,
             cy,
             cz,
@@ -167,6 +173,19 @@ impl Particles {
         let n = self.len();
         for a in self.arrays_mut() {
             a.resize(n, 0.0);
+        }
+    }
+
+    /// Keeps the particles with `keep[i]` (in order) and drops the rest (accretion).
+    pub fn retain(&mut self, keep: &[bool]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut k = keep.iter();
+            v.retain(|_| *k.next().expect("one flag per particle"));
+        }
+        apply(&mut self.id, keep);
+        apply(&mut self.itype, keep);
+        for a in self.arrays_mut() {
+            apply(a, keep);
         }
     }
 

@@ -6,6 +6,7 @@ use crate::diagnostics::totals;
 use crate::error::{Error, Result};
 use crate::evlog::EvLog;
 use crate::force::{compute_forces, ForceStats};
+use crate::gravity::compute_gravity;
 use crate::integrator::{initial_step, rkf_step};
 use crate::magnetic::compute_field_gradients;
 use crate::morton;
@@ -34,6 +35,7 @@ pub struct Counters {
     pub pairs: u64,
     pub density_seconds: f64,
     pub force_seconds: f64,
+    pub gravity_seconds: f64,
     pub tree_seconds: f64,
 }
 
@@ -59,9 +61,10 @@ fn evaluate(
     tree.refresh(parts);
     let t1 = Instant::now();
     let domain = &params.domain;
+    let soft = params.gravity.is_some();
     let (stats, lists) = match kernels {
-        KernelPath::Simd => compute_density::<Simd>(parts, tree, domain, &params.density)?,
-        KernelPath::Scalar => compute_density::<f64>(parts, tree, domain, &params.density)?,
+        KernelPath::Simd => compute_density::<Simd>(parts, tree, domain, &params.density, soft)?,
+        KernelPath::Scalar => compute_density::<f64>(parts, tree, domain, &params.density, soft)?,
     };
     tree.refresh(parts);
     if let Some(mhd) = &params.mhd {
@@ -76,12 +79,20 @@ fn evaluate(
         KernelPath::Scalar => compute_forces::<f64>(parts, tree, domain, params, &lists),
     };
     let t4 = Instant::now();
+    if let Some(g) = &params.gravity {
+        match kernels {
+            KernelPath::Simd => compute_gravity::<Simd>(parts, tree, domain, g),
+            KernelPath::Scalar => compute_gravity::<f64>(parts, tree, domain, g),
+        };
+    }
+    let t5 = Instant::now();
     counters.evaluations += 1;
     counters.particle_updates += parts.len() as u64;
     counters.pairs += fs.pairs;
     counters.tree_seconds += (t1 - t0).as_secs_f64();
     counters.density_seconds += (t3 - t1).as_secs_f64();
     counters.force_seconds += (t4 - t3).as_secs_f64();
+    counters.gravity_seconds += (t5 - t4).as_secs_f64();
     Ok(stats)
 }
 
@@ -136,9 +147,10 @@ impl Simulation {
         let tree = self.tree.as_mut().expect("tree built");
         tree.refresh(&self.parts);
         let (p, prm) = (&mut self.parts, &self.params);
+        let (domain, dens, soft) = (&prm.domain, &prm.density, prm.gravity.is_some());
         self.density_stats = match self.kernels {
-            KernelPath::Simd => compute_density::<Simd>(p, tree, &prm.domain, &prm.density)?.0,
-            KernelPath::Scalar => compute_density::<f64>(p, tree, &prm.domain, &prm.density)?.0,
+            KernelPath::Simd => compute_density::<Simd>(p, tree, domain, dens, soft)?.0,
+            KernelPath::Scalar => compute_density::<f64>(p, tree, domain, dens, soft)?.0,
         };
         Ok(())
     }

@@ -153,6 +153,151 @@ impl Tree {
     }
 }
 
+/// Gravitational multipoles of a node: mass, centre of mass, the raw second and third
+/// moments about it, and the radius about the centre of mass that holds every particle.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Moments {
+    pub mass: f64,
+    pub com: [f64; 3],
+    /// S_ij = Σ m x_i x_j about the centre of mass: xx, xy, xz, yy, yz, zz
+    pub second: [f64; 6],
+    /// M_ijk = Σ m x_i x_j x_k: xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz, yzz, zzz
+    pub third: [f64; 10],
+    pub size: f64,
+}
+
+/// Index pairs of [`Moments::second`] and triples of [`Moments::third`].
+pub const PAIRS: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+pub const TRIPLES: [(usize, usize, usize); 10] = [
+    (0, 0, 0),
+    (0, 0, 1),
+    (0, 0, 2),
+    (0, 1, 1),
+    (0, 1, 2),
+    (0, 2, 2),
+    (1, 1, 1),
+    (1, 1, 2),
+    (1, 2, 2),
+    (2, 2, 2),
+];
+
+/// Position of S_ij in [`Moments::second`] for any i, j.
+fn pair_index(i: usize, j: usize) -> usize {
+    let (a, b) = if i <= j { (i, j) } else { (j, i) };
+    PAIRS
+        .iter()
+        .position(|&p| p == (a, b))
+        .expect("a valid pair")
+}
+
+fn norm(x: [f64; 3]) -> f64 {
+    (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
+}
+
+impl Moments {
+    /// Adds a body of mass m whose centre of mass is at offset δ from this one's and which
+    /// has raw moments `second`, `third` about its own centre of mass (zero for a point):
+    /// the parallel-axis theorem, using that the body's dipole about its centre vanishes.
+    fn add_shifted(&mut self, m: f64, delta: [f64; 3], second: &[f64; 6], third: &[f64; 10]) {
+        for (s, (&(i, j), own)) in self.second.iter_mut().zip(PAIRS.iter().zip(second)) {
+            *s += own + m * delta[i] * delta[j];
+        }
+        for (t, (&(i, j, k), own)) in self.third.iter_mut().zip(TRIPLES.iter().zip(third)) {
+            *t += own
+                + delta[i] * second[pair_index(j, k)]
+                + delta[j] * second[pair_index(i, k)]
+                + delta[k] * second[pair_index(i, j)]
+                + m * delta[i] * delta[j] * delta[k];
+        }
+    }
+
+    /// The traceless quadrupole Q_ij = 3 S_ij − tr(S) δ_ij.
+    pub fn quadrupole(&self) -> [f64; 6] {
+        let trace = self.second[0] + self.second[3] + self.second[5];
+        std::array::from_fn(|k| {
+            let (i, j) = PAIRS[k];
+            3.0 * self.second[k] - if i == j { trace } else { 0.0 }
+        })
+    }
+
+    /// T_i = M_ijj.
+    pub fn third_trace(&self) -> [f64; 3] {
+        let t = &self.third;
+        [t[0] + t[3] + t[5], t[1] + t[6] + t[8], t[2] + t[7] + t[9]]
+    }
+}
+
+impl Tree {
+    /// Multipoles of every node at the particles' current positions: exact sums over the
+    /// leaves, then the parallel-axis theorem bottom-up. The size is the smaller of the
+    /// children's bound and the distance to the farthest corner of the box.
+    pub fn moments(&self, parts: &Particles) -> Vec<Moments> {
+        let mut out = vec![Moments::default(); self.nodes.len()];
+        let leaf: Vec<Moments> = self
+            .leaves
+            .par_iter()
+            .map(|&l| {
+                let n = &self.nodes[l];
+                let mut m = Moments::default();
+                for i in n.start..n.end {
+                    m.mass += parts.mass[i];
+                    for d in 0..3 {
+                        m.com[d] += parts.mass[i] * parts.pos[d][i];
+                    }
+                }
+                m.com = m.com.map(|c| c / m.mass);
+                for i in n.start..n.end {
+                    let x = std::array::from_fn(|d| parts.pos[d][i] - m.com[d]);
+                    m.add_shifted(parts.mass[i], x, &[0.0; 6], &[0.0; 10]);
+                    m.size = m.size.max(norm(x));
+                }
+                m
+            })
+            .collect();
+        for (&l, m) in self.leaves.iter().zip(leaf) {
+            out[l] = m;
+        }
+        for i in (0..self.nodes.len()).rev() {
+            let node = &self.nodes[i];
+            if node.leaf {
+                continue;
+            }
+            let children = || {
+                let mut c = i + 1;
+                std::iter::from_fn(move || {
+                    (c < node.next).then(|| {
+                        let me = c;
+                        c = self.nodes[c].next;
+                        me
+                    })
+                })
+            };
+            let mut m = Moments::default();
+            for c in children() {
+                m.mass += out[c].mass;
+                for d in 0..3 {
+                    m.com[d] += out[c].mass * out[c].com[d];
+                }
+            }
+            m.com = m.com.map(|c| c / m.mass);
+            for c in children() {
+                let child = out[c];
+                let delta = std::array::from_fn(|d| child.com[d] - m.com[d]);
+                m.add_shifted(child.mass, delta, &child.second, &child.third);
+                m.size = m.size.max(norm(delta) + child.size);
+            }
+            let corner = std::array::from_fn(|d| {
+                (node.hi[d] - m.com[d])
+                    .abs()
+                    .max((m.com[d] - node.lo[d]).abs())
+            });
+            m.size = m.size.min(norm(corner));
+            out[i] = m;
+        }
+        out
+    }
+}
+
 /// Separation a − b along one axis, wrapped to the nearest periodic image.
 #[inline]
 pub fn wrap(d: f64, size: f64, periodic: bool) -> f64 {

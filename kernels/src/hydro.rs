@@ -2,7 +2,7 @@
 //! pairs (a, b_1..b_W) to per-particle accumulators; `a` is broadcast across the lanes.
 //! Kernel gradients are evaluated once per pair in [`PairKernel`] and shared by every term.
 
-use crate::cubic::{f_and_df, NORM};
+use crate::cubic::{chi, f_and_df, NORM};
 use crate::lane::Lane;
 
 /// Sums for the h–ρ iteration and the velocity derivatives of particle a, gathered with
@@ -19,6 +19,8 @@ pub struct DensitySums<L> {
     pub curlv: [L; 3],
     /// neighbour count: pairs with r < 2h_a (self included), one counter per lane
     pub count: L,
+    /// Σ m_b χ(q_ab), the softening's h-derivative for the gravity ζ term (self-gravity only)
+    pub chi: L,
 }
 
 impl<L: Lane> Default for DensitySums<L> {
@@ -30,6 +32,7 @@ impl<L: Lane> Default for DensitySums<L> {
             divv: z,
             curlv: [z; 3],
             count: z,
+            chi: z,
         }
     }
 }
@@ -47,12 +50,15 @@ pub struct DensityResult {
     pub curlv_sum: [f64; 3],
     /// neighbours inside 2h, self included
     pub count: usize,
+    /// Σ m_b χ(q_ab), so that ζ = −(h/(3ρ)) Σ m_b χ/h² (spec §2); 0 unless gathered
+    pub chi_sum: f64,
 }
 
 impl<L: Lane> DensitySums<L> {
     /// Adds a batch of pairs: separations d = r_a − r_b, velocity differences v_ab, masses.
+    /// Returns q = r/h for [`DensitySums::add_softening`].
     #[inline(always)]
-    pub fn add(&mut self, d: [L; 3], dv: [L; 3], mb: L, h_inv: L) {
+    pub fn add(&mut self, d: [L; 3], dv: [L; 3], mb: L, h_inv: L) -> L {
         let r2 = dot(d, d);
         let r = r2.sqrt();
         let q = r * h_inv;
@@ -68,6 +74,13 @@ impl<L: Lane> DensitySums<L> {
         // padding lanes carry no mass
         let inside = L::and(q.lt(L::splat(2.0)), mb.gt(L::splat(0.0)));
         self.count += L::select(inside, L::splat(1.0), L::splat(0.0));
+        q
+    }
+
+    /// Adds the batch's Σ m_b χ(q) for self-gravity's ζ term (spec §2).
+    #[inline(always)]
+    pub fn add_softening(&mut self, q: L, mb: L) {
+        self.chi = mb.mul_add(chi(q), self.chi);
     }
 
     /// Reduces the lanes and applies the kernel normalisation for smoothing length h.
@@ -84,6 +97,7 @@ impl<L: Lane> DensitySums<L> {
                 NORM * self.curlv[2].sum() / h4,
             ],
             count: self.count.sum() as usize,
+            chi_sum: self.chi.sum(),
         }
     }
 }

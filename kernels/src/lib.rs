@@ -4,6 +4,7 @@
 //! No allocation, no threads.
 
 pub mod cubic;
+pub mod gravity;
 pub mod hydro;
 pub mod lane;
 pub mod mhd;

@@ -14,6 +14,7 @@ use crate::units::Units;
 use lodestar_kernels::cubic;
 use std::path::Path;
 
+pub mod gravity;
 pub mod mhd;
 
 pub const HFACT: f64 = 1.2;
@@ -61,6 +62,8 @@ pub fn adiabatic_params(
             dt_initial: 0.0,
         },
         mhd: None,
+        gravity: None,
+        sinks: None,
     }
 }
 

@@ -1,0 +1,279 @@
+//! Self-gravity terms (G = 1): the kernel-softened pair force and potential of Price &
+//! Monaghan (2007) with the ζ grad-h correction (spec equations.md §8), and the far field of
+//! a tree node as monopole plus traceless quadrupole (Hernquist 1987). Each function adds one
+//! batch of sources to the accumulators of a target particle a.
+
+use crate::cubic::{f_and_df, phi_and_dphi, NORM};
+use crate::hydro::dot;
+use crate::lane::Lane;
+
+/// Per-particle sums of the gravity pass: acceleration and potential.
+#[derive(Clone, Copy)]
+pub struct GravityAcc<L> {
+    pub acc: [L; 3],
+    /// Φ_a = Σ_b m_b ½[φ(r, h_a) + φ(r, h_b)] (sphNG's symmetrised form; the b = a term is
+    /// the self-potential m_a Φk(0)/h_a)
+    pub phi: L,
+}
+
+impl<L: Lane> Default for GravityAcc<L> {
+    fn default() -> Self {
+        let z = L::splat(0.0);
+        Self {
+            acc: [z; 3],
+            phi: z,
+        }
+    }
+}
+
+/// What the pair force needs of one side: 1/h and the grad-h factor ζ/Ω.
+#[derive(Clone, Copy)]
+pub struct SofteningSide<L> {
+    pub h_inv: L,
+    /// ζ/Ω, with ζ = (∂h/∂ρ) Σ_b m_b ∂φ_ab/∂h (spec §2)
+    pub zeta_omega: L,
+}
+
+/// Adds the softened pair gravity of a batch of sources b at separations d = r_a − r_b
+/// (paper and spec §8):
+/// dv_a/dt = −Σ_b m_b ½[Φk'(q_a)/h_a² + Φk'(q_b)/h_b²] r̂ − Σ_b m_b ½[ζ_a F_ab(h_a)/Ω_a
+/// + ζ_b F_ab(h_b)/Ω_b] r̂. Beyond 2 max(h_a, h_b) this is Newtonian gravity. Zero-mass
+/// lanes (padding) and the self pair (d = 0) add no force.
+#[inline(always)]
+pub fn softened_pair<L: Lane>(
+    d: [L; 3],
+    mb: L,
+    a: &SofteningSide<L>,
+    b: &SofteningSide<L>,
+    acc: &mut GravityAcc<L>,
+) {
+    let half = L::splat(0.5);
+    let r = dot(d, d).sqrt();
+    let (q_a, q_b) = (r * a.h_inv, r * b.h_inv);
+    let (phi_a, dphi_a) = phi_and_dphi(q_a);
+    let (phi_b, dphi_b) = phi_and_dphi(q_b);
+    let (_, df_a) = f_and_df(q_a);
+    let (_, df_b) = f_and_df(q_b);
+    let (h2_a, h2_b) = (a.h_inv * a.h_inv, b.h_inv * b.h_inv);
+    // F_ab(h) = f'(q)/(π h⁴)
+    let grad_a = L::splat(NORM) * df_a * h2_a * h2_a;
+    let grad_b = L::splat(NORM) * df_b * h2_b * h2_b;
+    let newton = dphi_a * h2_a + dphi_b * h2_b;
+    let grad_h = a.zeta_omega * grad_a + b.zeta_omega * grad_b;
+    let rinv = L::splat(1.0) / r.max(L::splat(1e-300));
+    // the self pair has d = 0, so its (finite) magnitude multiplies a zero vector
+    let f = half * mb * (newton + grad_h) * rinv;
+    for k in 0..3 {
+        acc.acc[k] -= f * d[k];
+    }
+    acc.phi += half * mb * (phi_a * a.h_inv + phi_b * b.h_inv);
+}
+
+/// Multipole moments of a tree node about its centre of mass (the dipole vanishes there).
+#[derive(Clone, Copy)]
+pub struct NodeSide<L> {
+    pub mass: L,
+    /// traceless quadrupole Q_ij = Σ m (3 x_i x_j − |x|² δ_ij): xx, xy, xz, yy, yz, zz
+    pub quad: [L; 6],
+    /// raw third moments M_ijk = Σ m x_i x_j x_k: xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz,
+    /// yzz, zzz
+    pub oct: [L; 10],
+    /// their traces T_i = M_ijj
+    pub oct_trace: [L; 3],
+}
+
+/// Adds the far field of a batch of nodes at separations d = r_a − r_com, from the
+/// Legendre expansion of 1/|d − x| to third order (Hernquist 1987 stops at the quadrupole;
+/// the octupole makes the truncation error fall as θ⁴):
+/// Φ = −M/r − ½ dᵀQd/r⁵ − (5A − 3r² T·d)/(2r⁷), with A = M_ijk d_i d_j d_k.
+#[inline(always)]
+pub fn node_far_field<L: Lane>(d: [L; 3], n: &NodeSide<L>, acc: &mut GravityAcc<L>) {
+    let [xx, xy, xz, yy, yz, zz] = n.quad;
+    let [xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz, yzz, zzz] = n.oct;
+    let r2 = dot(d, d);
+    let rinv2 = L::splat(1.0) / r2;
+    let rinv = rinv2.sqrt();
+    let rinv3 = rinv * rinv2;
+    let rinv5 = rinv3 * rinv2;
+    let rinv7 = rinv5 * rinv2;
+    let qd = [
+        xx * d[0] + xy * d[1] + xz * d[2],
+        xy * d[0] + yy * d[1] + yz * d[2],
+        xz * d[0] + yz * d[1] + zz * d[2],
+    ];
+    let dqd = dot(d, qd);
+    // G_i = ∂A/∂d_i = 3 M_ijk d_j d_k
+    let (x2, y2, z2) = (d[0] * d[0], d[1] * d[1], d[2] * d[2]);
+    let two = L::splat(2.0);
+    let (xy2, xz2, yz2) = (two * d[0] * d[1], two * d[0] * d[2], two * d[1] * d[2]);
+    let three = L::splat(3.0);
+    let g = [
+        three * (xxx * x2 + xxy * xy2 + xxz * xz2 + xyy * y2 + xyz * yz2 + xzz * z2),
+        three * (xxy * x2 + xyy * xy2 + xyz * xz2 + yyy * y2 + yyz * yz2 + yzz * z2),
+        three * (xxz * x2 + xyz * xy2 + xzz * xz2 + yyz * y2 + yzz * yz2 + zzz * z2),
+    ];
+    let a3 = dot(g, d) / three;
+    let td = dot(n.oct_trace, d);
+    // a = −∇Φ
+    let radial = n.mass * rinv3 + L::splat(2.5) * dqd * rinv7 + L::splat(17.5) * a3 * rinv7 * rinv2
+        - L::splat(7.5) * td * rinv7;
+    for k in 0..3 {
+        acc.acc[k] += qd[k] * rinv5 + L::splat(2.5) * g[k] * rinv7
+            - L::splat(1.5) * n.oct_trace[k] * rinv5
+            - radial * d[k];
+    }
+    acc.phi -= n.mass * rinv + L::splat(0.5) * dqd * rinv5 + L::splat(2.5) * a3 * rinv7
+        - L::splat(1.5) * td * rinv5;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Simd;
+
+    #[test]
+    fn pair_is_newtonian_beyond_the_softening_and_antisymmetric() {
+        let side = |h: f64| SofteningSide {
+            h_inv: 1.0 / h,
+            zeta_omega: -0.3,
+        };
+        let mut acc = GravityAcc::<f64>::default();
+        softened_pair([3.0, 0.0, 0.0], 2.0, &side(1.0), &side(1.2), &mut acc);
+        assert!((acc.acc[0] + 2.0 / 9.0).abs() < 1e-15);
+        assert!((acc.phi + 2.0 / 3.0).abs() < 1e-15);
+        let (mut ab, mut ba) = (GravityAcc::<f64>::default(), GravityAcc::<f64>::default());
+        let d = [0.3, -0.5, 0.7];
+        softened_pair(d, 1.0, &side(0.6), &side(0.9), &mut ab);
+        softened_pair(d.map(|x| -x), 1.0, &side(0.9), &side(0.6), &mut ba);
+        for k in 0..3 {
+            assert!((ab.acc[k] + ba.acc[k]).abs() < 1e-15);
+        }
+        assert!((ab.phi - ba.phi).abs() < 1e-15);
+    }
+
+    /// Moments of point masses about their centre of mass, as the tree computes them.
+    fn moments(points: &[(f64, [f64; 3])]) -> ([f64; 3], NodeSide<f64>) {
+        let mass: f64 = points.iter().map(|p| p.0).sum();
+        let com: [f64; 3] =
+            std::array::from_fn(|k| points.iter().map(|p| p.0 * p.1[k]).sum::<f64>() / mass);
+        let mut n = NodeSide {
+            mass,
+            quad: [0.0; 6],
+            oct: [0.0; 10],
+            oct_trace: [0.0; 3],
+        };
+        let pairs = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+        let triples = [
+            (0, 0, 0),
+            (0, 0, 1),
+            (0, 0, 2),
+            (0, 1, 1),
+            (0, 1, 2),
+            (0, 2, 2),
+            (1, 1, 1),
+            (1, 1, 2),
+            (1, 2, 2),
+            (2, 2, 2),
+        ];
+        for &(m, x) in points {
+            let y: [f64; 3] = std::array::from_fn(|k| x[k] - com[k]);
+            let y2 = dot(y, y);
+            for (q, &(i, j)) in n.quad.iter_mut().zip(&pairs) {
+                *q += m * (3.0 * y[i] * y[j] - if i == j { y2 } else { 0.0 });
+            }
+            for (o, &(i, j, k)) in n.oct.iter_mut().zip(&triples) {
+                *o += m * y[i] * y[j] * y[k];
+            }
+            for k in 0..3 {
+                n.oct_trace[k] += m * y[k] * y2;
+            }
+        }
+        (com, n)
+    }
+
+    #[test]
+    fn far_field_error_falls_as_the_fourth_power_of_size_over_distance() {
+        // an asymmetric cluster, so every multipole is present
+        let cluster = [
+            (1.0, [0.1, 0.0, 0.02]),
+            (2.0, [-0.05, 0.07, 0.0]),
+            (0.5, [0.0, -0.04, 0.09]),
+            (1.5, [0.03, 0.02, -0.08]),
+        ];
+        let (com, node) = moments(&cluster);
+        let point = SofteningSide {
+            h_inv: 1e9,
+            zeta_omega: 0.0,
+        };
+        let err_at = |dist: f64| {
+            let x = [0.6 * dist, -0.48 * dist, 0.64 * dist];
+            let mut far = GravityAcc::<f64>::default();
+            node_far_field(std::array::from_fn(|k| x[k] - com[k]), &node, &mut far);
+            let mut exact = GravityAcc::<f64>::default();
+            for &(m, p) in &cluster {
+                let d = std::array::from_fn(|k| x[k] - p[k]);
+                softened_pair(d, m, &point, &point, &mut exact);
+            }
+            let da: [f64; 3] = std::array::from_fn(|k| far.acc[k] - exact.acc[k]);
+            (
+                dot(da, da).sqrt() / dot(exact.acc, exact.acc).sqrt(),
+                ((far.phi - exact.phi) / exact.phi).abs(),
+            )
+        };
+        let (f1, p1) = err_at(1.0);
+        let (f2, p2) = err_at(2.0);
+        // the first neglected term is the hexadecapole: relative error ∝ (s/r)⁴
+        assert!(f1 < 1e-3 && p1 < 1e-3, "{f1:.3e} {p1:.3e}");
+        assert!(
+            (f1 / f2 - 16.0).abs() < 3.0,
+            "force error ratio {:.2}",
+            f1 / f2
+        );
+        assert!(
+            (p1 / p2 - 16.0).abs() < 3.0,
+            "potential error ratio {:.2}",
+            p1 / p2
+        );
+    }
+
+    #[test]
+    fn simd_batches_equal_the_scalar_reference() {
+        let n = Simd::WIDTH;
+        let d: [Vec<f64>; 3] = std::array::from_fn(|k| {
+            (0..n)
+                .map(|i| 0.13 * (i as f64 + 1.0) * (k as f64 - 1.1))
+                .collect()
+        });
+        let h_inv: Vec<f64> = (0..n).map(|i| 1.0 / (0.2 + 0.07 * i as f64)).collect();
+        let zo: Vec<f64> = (0..n).map(|i| -0.1 * i as f64).collect();
+        let m: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
+        let a = SofteningSide {
+            h_inv: 3.0,
+            zeta_omega: -0.2,
+        };
+        let mut scalar = GravityAcc::<f64>::default();
+        for i in 0..n {
+            let b = SofteningSide {
+                h_inv: h_inv[i],
+                zeta_omega: zo[i],
+            };
+            softened_pair([d[0][i], d[1][i], d[2][i]], m[i], &a, &b, &mut scalar);
+        }
+        let mut batch = GravityAcc::<Simd>::default();
+        let a_s = SofteningSide {
+            h_inv: Simd::splat(3.0),
+            zeta_omega: Simd::splat(-0.2),
+        };
+        let b_s = SofteningSide {
+            h_inv: Simd::load(&h_inv, 0),
+            zeta_omega: Simd::load(&zo, 0),
+        };
+        let ds = std::array::from_fn(|k| Simd::load(&d[k], 0));
+        softened_pair(ds, Simd::load(&m, 0), &a_s, &b_s, &mut batch);
+        for k in 0..3 {
+            let s = batch.acc[k].sum();
+            assert!((s - scalar.acc[k]).abs() <= 1e-14 * scalar.acc[k].abs());
+        }
+        assert!((batch.phi.sum() - scalar.phi).abs() <= 1e-14 * scalar.phi.abs());
+    }
+}

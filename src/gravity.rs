@@ -1,0 +1,298 @@
+//! Self-gravity of the gas (spec equations.md §8): kernel-softened pairs with the ζ grad-h
+//! terms wherever the softening can matter, tree nodes as multipoles to octupole order beyond.
+//! One walk per small node (at most [`WALK_SIZE`] particles): a node is used whole when, seen from every point of the
+//! node's box, it is smaller than θ times its distance and no pair can overlap in the
+//! softening (sphNG's criterion, spec §8); otherwise it is opened, and opened leaves join the
+//! group's direct list, summed with the softened kernel (Newtonian beyond 2 max(h_a, h_b)).
+//! With θ = 0 every pair is direct, which is the direct sum. Gather form: results do not
+//! depend on the thread count.
+
+use crate::params::{Domain, GravityBoundary, GravityParams};
+use crate::particles::Particles;
+use crate::tree::{wrap, Moments, Tree};
+use bumpalo::collections::Vec as BVec;
+use bumpalo::Bump;
+use lodestar_kernels::gravity::{
+    node_far_field, softened_pair, GravityAcc, NodeSide, SofteningSide,
+};
+use lodestar_kernels::{min_image, Lane};
+use rayon::prelude::*;
+
+/// Position of padding lanes: massless, and far from everything.
+const FAR: f64 = 1e30;
+
+/// Counts of one gravity pass.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GravityStats {
+    /// softened pair lanes evaluated (padding included)
+    pub pairs: u64,
+    /// node lanes evaluated
+    pub nodes: u64,
+}
+
+/// Whether separations wrap (periodic box with minimum image).
+fn wraps(domain: &Domain, g: &GravityParams) -> bool {
+    domain.periodic && g.boundary == GravityBoundary::MinimumImage
+}
+
+/// Adds the gas self-gravity to every particle's acceleration and sets its potential
+/// `gpot`. Needs h, Ω and ζ from the density pass and a refreshed tree.
+pub fn compute_gravity<L: Lane>(
+    parts: &mut Particles,
+    tree: &Tree,
+    domain: &Domain,
+    prm: &GravityParams,
+) -> GravityStats {
+    let moments = tree.moments(parts);
+    let h_inv: Vec<f64> = parts.h.par_iter().map(|h| 1.0 / h).collect();
+    let zeta_omega: Vec<f64> = (0..parts.len())
+        .into_par_iter()
+        .map(|i| parts.zeta[i] / parts.omega[i])
+        .collect();
+    let ctx = Ctx {
+        parts,
+        tree,
+        moments: &moments,
+        h_inv: &h_inv,
+        zeta_omega: &zeta_omega,
+        domain,
+        prm,
+    };
+    let walkers = walk_groups(tree);
+    let groups: Vec<(Vec<GravityAcc<f64>>, GravityStats)> = walkers
+        .par_iter()
+        .map_init(Bump::new, |bump, &g| {
+            bump.reset();
+            gravity_group::<L>(bump, &ctx, g)
+        })
+        .collect();
+    let mut stats = GravityStats::default();
+    for (&g, (out, s)) in walkers.iter().zip(groups) {
+        stats.pairs += s.pairs;
+        stats.nodes += s.nodes;
+        let node = &tree.nodes[g];
+        for (i, o) in (node.start..node.end).zip(out) {
+            for d in 0..3 {
+                parts.acc[d][i] += o.acc[d];
+            }
+            parts.gpot[i] = o.phi;
+        }
+    }
+    stats
+}
+
+/// Largest number of particles that share one gravity walk. The criterion is applied to the
+/// walk's whole box, so smaller walks open fewer nodes per particle but walk more often.
+pub const WALK_SIZE: usize = GRAVITY_WALK;
+const GRAVITY_WALK: usize = 32;
+
+/// The largest nodes of at most [`WALK_SIZE`] particles, in particle order.
+fn walk_groups(tree: &Tree) -> Vec<usize> {
+    let mut out = Vec::new();
+    let mut node = 0;
+    while node < tree.nodes.len() {
+        let n = &tree.nodes[node];
+        if n.end - n.start <= WALK_SIZE || n.leaf {
+            out.push(node);
+            node = n.next;
+        } else {
+            node += 1;
+        }
+    }
+    out
+}
+
+struct Ctx<'a> {
+    parts: &'a Particles,
+    tree: &'a Tree,
+    moments: &'a [Moments],
+    h_inv: &'a [f64],
+    zeta_omega: &'a [f64],
+    domain: &'a Domain,
+    prm: &'a GravityParams,
+}
+
+/// The sources of one group: direct particles and accepted nodes, SoA, positions relative
+/// to the group centre, each padded to whole SIMD batches.
+struct Sources<'b> {
+    pos: [BVec<'b, f64>; 3],
+    mass: BVec<'b, f64>,
+    h_inv: BVec<'b, f64>,
+    zeta_omega: BVec<'b, f64>,
+    node_pos: [BVec<'b, f64>; 3],
+    node_mass: BVec<'b, f64>,
+    node_quad: [BVec<'b, f64>; 6],
+    node_oct: [BVec<'b, f64>; 10],
+    node_oct_trace: [BVec<'b, f64>; 3],
+}
+
+fn gravity_group<L: Lane>(
+    bump: &Bump,
+    ctx: &Ctx,
+    group: usize,
+) -> (Vec<GravityAcc<f64>>, GravityStats) {
+    let Ctx {
+        parts,
+        tree,
+        moments,
+        domain,
+        prm,
+        ..
+    } = *ctx;
+    let g = &tree.nodes[group];
+    let (gc, gh) = (g.centre(), g.half());
+    let size = domain.size();
+    let periodic = wraps(domain, prm);
+    let mut src = Sources {
+        pos: std::array::from_fn(|_| BVec::new_in(bump)),
+        mass: BVec::new_in(bump),
+        h_inv: BVec::new_in(bump),
+        zeta_omega: BVec::new_in(bump),
+        node_pos: std::array::from_fn(|_| BVec::new_in(bump)),
+        node_mass: BVec::new_in(bump),
+        node_quad: std::array::from_fn(|_| BVec::new_in(bump)),
+        node_oct: std::array::from_fn(|_| BVec::new_in(bump)),
+        node_oct_trace: std::array::from_fn(|_| BVec::new_in(bump)),
+    };
+    let mut node = 0;
+    while node < tree.nodes.len() {
+        let n = &tree.nodes[node];
+        let m = &moments[node];
+        let rel: [f64; 3] = std::array::from_fn(|d| wrap(m.com[d] - gc[d], size[d], periodic));
+        // distance from the node's centre of mass to the nearest point of the group box
+        let gap2: f64 = (0..3)
+            .map(|d| (rel[d].abs() - gh[d]).max(0.0).powi(2))
+            .sum();
+        let d_min = gap2.sqrt();
+        let contains_group = n.start < g.end && g.start < n.end;
+        let far = !contains_group
+            && m.size < prm.theta * d_min
+            && d_min >= m.size + 2.0 * g.hmax.max(n.hmax);
+        if far {
+            for d in 0..3 {
+                src.node_pos[d].push(rel[d]);
+            }
+            src.node_mass.push(m.mass);
+            for (q, v) in src.node_quad.iter_mut().zip(m.quadrupole()) {
+                q.push(v);
+            }
+            for (o, v) in src.node_oct.iter_mut().zip(m.third) {
+                o.push(v);
+            }
+            for (t, v) in src.node_oct_trace.iter_mut().zip(m.third_trace()) {
+                t.push(v);
+            }
+            node = n.next;
+        } else if n.leaf {
+            for j in n.start..n.end {
+                for d in 0..3 {
+                    src.pos[d].push(wrap(parts.pos[d][j] - gc[d], size[d], periodic));
+                }
+                src.mass.push(parts.mass[j]);
+                src.h_inv.push(ctx.h_inv[j]);
+                src.zeta_omega.push(ctx.zeta_omega[j]);
+            }
+            node = n.next;
+        } else {
+            node += 1;
+        }
+    }
+    while !src.mass.len().is_multiple_of(L::WIDTH) {
+        for d in 0..3 {
+            src.pos[d].push(FAR);
+        }
+        src.mass.push(0.0);
+        src.h_inv.push(1.0);
+        src.zeta_omega.push(0.0);
+    }
+    while !src.node_mass.len().is_multiple_of(L::WIDTH) {
+        for d in 0..3 {
+            src.node_pos[d].push(FAR);
+        }
+        src.node_mass.push(0.0);
+        let moments = src.node_quad.iter_mut();
+        for q in moments
+            .chain(&mut src.node_oct)
+            .chain(&mut src.node_oct_trace)
+        {
+            q.push(0.0);
+        }
+    }
+    let periods: [Option<(f64, f64)>; 3] =
+        std::array::from_fn(|d| periodic.then(|| (size[d], 1.0 / size[d])));
+    let out = (g.start..g.end)
+        .map(|i| {
+            let xa: [f64; 3] =
+                std::array::from_fn(|d| wrap(parts.pos[d][i] - gc[d], size[d], periodic));
+            let xa_l = xa.map(L::splat);
+            let a = SofteningSide {
+                h_inv: L::splat(ctx.h_inv[i]),
+                zeta_omega: L::splat(ctx.zeta_omega[i]),
+            };
+            let mut acc = GravityAcc::<L>::default();
+            for c in (0..src.mass.len()).step_by(L::WIDTH) {
+                let d = std::array::from_fn(|k| {
+                    min_image(xa_l[k] - L::load(&src.pos[k], c), periods[k])
+                });
+                let b = SofteningSide {
+                    h_inv: L::load(&src.h_inv, c),
+                    zeta_omega: L::load(&src.zeta_omega, c),
+                };
+                softened_pair(d, L::load(&src.mass, c), &a, &b, &mut acc);
+            }
+            for c in (0..src.node_mass.len()).step_by(L::WIDTH) {
+                let d = std::array::from_fn(|k| {
+                    min_image(xa_l[k] - L::load(&src.node_pos[k], c), periods[k])
+                });
+                let n = NodeSide {
+                    mass: L::load(&src.node_mass, c),
+                    quad: std::array::from_fn(|k| L::load(&src.node_quad[k], c)),
+                    oct: std::array::from_fn(|k| L::load(&src.node_oct[k], c)),
+                    oct_trace: std::array::from_fn(|k| L::load(&src.node_oct_trace[k], c)),
+                };
+                node_far_field(d, &n, &mut acc);
+            }
+            GravityAcc {
+                acc: acc.acc.map(|x| x.sum()),
+                phi: acc.phi.sum(),
+            }
+        })
+        .collect();
+    let count = (g.end - g.start) as u64;
+    let stats = GravityStats {
+        pairs: count * src.mass.len() as u64,
+        nodes: count * src.node_mass.len() as u64,
+    };
+    (out, stats)
+}
+
+/// The reference: acceleration and potential of each particle in `targets` by direct
+/// summation over every particle with the softened pair formula (spec §8; Phantom
+/// `directsum.f90`), O(N) per target. Needs h, Ω and ζ from the density pass.
+pub fn direct_sum(
+    parts: &Particles,
+    domain: &Domain,
+    prm: &GravityParams,
+    targets: &[usize],
+) -> Vec<([f64; 3], f64)> {
+    let size = domain.size();
+    let periodic = wraps(domain, prm);
+    let side = |j: usize| SofteningSide {
+        h_inv: 1.0 / parts.h[j],
+        zeta_omega: parts.zeta[j] / parts.omega[j],
+    };
+    targets
+        .par_iter()
+        .map(|&i| {
+            let a = side(i);
+            let mut acc = GravityAcc::<f64>::default();
+            for j in 0..parts.len() {
+                let d = std::array::from_fn(|k| {
+                    wrap(parts.pos[k][i] - parts.pos[k][j], size[k], periodic)
+                });
+                softened_pair(d, parts.mass[j], &a, &side(j), &mut acc);
+            }
+            (acc.acc, acc.phi)
+        })
+        .collect()
+}

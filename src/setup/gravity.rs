@@ -1,0 +1,189 @@
+//! Self-gravitating initial conditions (tests.md G1, H3, H4, S3): spheres in open space,
+//! G = M = R = 1.
+
+use super::{fill_lattice, Lattice, HFACT};
+use crate::error::{Error, Result};
+use crate::params::{
+    Conductivity, DensityParams, Domain, EosKind, EosParams, GravityParams, IntegratorParams,
+    RunParams, RunSection, SinkParams, Viscosity,
+};
+use crate::particles::Particles;
+use crate::units::Units;
+
+/// SplitMix64 (Steele, Lea & Flood 2014): a small deterministic generator, so a setup is
+/// the same on every machine.
+pub struct SplitMix(u64);
+
+impl SplitMix {
+    pub fn new(seed: u64) -> Self {
+        SplitMix(seed)
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+}
+
+/// Open space around a sphere of radius `r` (the box only bounds the Morton keys).
+fn open_domain(r: f64) -> Domain {
+    Domain {
+        periodic: false,
+        min: [-2.0 * r; 3],
+        max: [2.0 * r; 3],
+    }
+}
+
+/// Parameters of a self-gravitating sphere in code units G = M = R = 1.
+pub fn gravity_params(problem: &str, eos: EosKind, t_end: f64, dt_out: f64) -> RunParams {
+    RunParams {
+        run: RunSection {
+            problem: problem.to_string(),
+            t_end,
+            dt_out,
+            dt_log: 0.0,
+        },
+        units: Units::DIMENSIONLESS,
+        domain: open_domain(1.0),
+        eos: EosParams {
+            kind: eos,
+            gamma: 5.0 / 3.0,
+            rho_c1: 0.0,
+            rho_c2: 0.0,
+        },
+        viscosity: Viscosity {
+            switch: true,
+            alpha: 1.0,
+            alpha_min: 0.1,
+            alpha_max: 1.0,
+        },
+        conductivity: Conductivity { alpha_u: 0.0 },
+        density: DensityParams {
+            hfact: HFACT,
+            tol: 1e-4,
+        },
+        integrator: IntegratorParams {
+            tol: 1e-5,
+            c_courant: 0.3,
+            c_force: 0.3,
+            dt_max: t_end.min(dt_out),
+            dt_initial: 0.0,
+        },
+        mhd: None,
+        gravity: Some(GravityParams::default()),
+        sinks: None,
+    }
+}
+
+fn check_n(n: usize) -> Result<()> {
+    if n < 100 {
+        return Err(Error::param("--n", format!("need at least 100, got {n}")));
+    }
+    Ok(())
+}
+
+/// `n` particles at random in the unit sphere, M = 1, cold (tests.md G1).
+pub fn gravity_sphere(
+    n: usize,
+    seed: u64,
+    t_end: f64,
+    dt_out: f64,
+) -> Result<(Particles, RunParams)> {
+    check_n(n)?;
+    let mut rng = SplitMix::new(seed);
+    let mut p = Particles::with_capacity(n);
+    let h0 = HFACT * (4.0 * std::f64::consts::PI / (3.0 * n as f64)).cbrt();
+    while p.len() < n {
+        let x: [f64; 3] = std::array::from_fn(|_| 2.0 * rng.uniform() - 1.0);
+        if x.iter().map(|c| c * c).sum::<f64>() < 1.0 {
+            let id = p.len() as u64;
+            p.push(id, 1.0 / n as f64, x, [0.0; 3], 0.0, h0);
+        }
+    }
+    let params = gravity_params("gravity-sphere", EosKind::Isothermal, t_end, dt_out);
+    Ok((p, params))
+}
+
+/// A lattice cut to the unit sphere, about `n` particles of equal mass summing to M = 1, at
+/// rest with specific energy `u`; each is then moved radially by `stretch` (r ↦ stretch(r)).
+fn lattice_sphere(
+    n: usize,
+    lattice: Lattice,
+    u: f64,
+    stretch: impl Fn(f64) -> f64,
+) -> Result<Particles> {
+    check_n(n)?;
+    let volume = 4.0 / 3.0 * std::f64::consts::PI;
+    let dx = (volume / (n as f64 * lattice.cell_volume())).cbrt();
+    let mut cube = Particles::default();
+    // an odd-symmetric box centred on the origin; the lattice is cut after
+    fill_lattice(&mut cube, lattice, [-1.0; 3], [1.0; 3], dx, 1.0, |_| {
+        ([0.0; 3], u)
+    });
+    let mut p = Particles::with_capacity(n + n / 8);
+    for i in 0..cube.len() {
+        let x = [cube.pos[0][i], cube.pos[1][i], cube.pos[2][i]];
+        let r = x.iter().map(|c| c * c).sum::<f64>().sqrt();
+        if r < 1.0 {
+            let s = if r > 0.0 { stretch(r) / r } else { 1.0 };
+            let id = p.len() as u64;
+            p.push(id, 1.0, x.map(|c| c * s), [0.0; 3], u, cube.h[i]);
+        }
+    }
+    let m = 1.0 / p.len() as f64;
+    p.mass.fill(m);
+    Ok(p)
+}
+
+/// Pressure-free collapse of a uniform sphere (tests.md H4): t_ff = π/(2√2) in these
+/// units. With `rho_crit` (in units of ρ0) sinks form at that density (S3), with r_acc a
+/// few smoothing lengths of the collapsed core.
+pub fn freefall(
+    n: usize,
+    lattice: Lattice,
+    rho_crit: Option<f64>,
+    t_end: f64,
+    dt_out: f64,
+) -> Result<(Particles, RunParams)> {
+    // "P = 0 (or u ≪ GM/R)": c_s² = 2u/3 = 1e-8 GM/R, far below the collapse's speeds
+    let p = lattice_sphere(n, lattice, 1.5e-8, |r| r)?;
+    let mut params = gravity_params("freefall", EosKind::Isothermal, t_end, dt_out);
+    if let Some(c) = rho_crit {
+        let rho0 = 3.0 / (4.0 * std::f64::consts::PI);
+        let rho_crit = c * rho0;
+        // a sink accretes what lies within r_acc: take 2h at ρ_crit, so h < r_acc/2 holds
+        let h_crit = HFACT * (p.mass[0] / rho_crit).cbrt();
+        let r_acc = 2.01 * h_crit;
+        params.sinks = Some(SinkParams {
+            create: true,
+            rho_crit,
+            r_acc,
+            r_crit: r_acc,
+            h_soft: 0.0,
+            tol: 1e-9,
+        });
+    }
+    Ok((p, params))
+}
+
+/// Evrard (1988) collapse (tests.md H3): ρ ∝ 1/r inside R = 1, u = 0.05, γ = 5/3, at rest.
+/// A uniform lattice sphere is stretched to M(<r) = r², i.e. r ↦ r^{3/2}.
+pub fn evrard(
+    n: usize,
+    lattice: Lattice,
+    t_end: f64,
+    dt_out: f64,
+) -> Result<(Particles, RunParams)> {
+    let p = lattice_sphere(n, lattice, 0.05, |r| r.powf(1.5))?;
+    let mut params = gravity_params("evrard", EosKind::Adiabatic, t_end, dt_out);
+    params.conductivity.alpha_u = 1.0;
+    Ok((p, params))
+}
