@@ -3,6 +3,8 @@
 //! a tree node as monopole plus traceless quadrupole (Hernquist 1987). Each function adds one
 //! batch of sources to the accumulators of a target particle a.
 
+#![allow(clippy::needless_range_loop)] // vector components read best indexed
+
 use crate::cubic::{f_and_df, phi_and_dphi, NORM};
 use crate::hydro::dot;
 use crate::lane::Lane;
@@ -36,8 +38,9 @@ pub struct SofteningSide<L> {
 
 /// Adds the softened pair gravity of a batch of sources b at separations d = r_a − r_b
 /// (paper and spec §8):
-/// dv_a/dt = −Σ_b m_b ½[Φk'(q_a)/h_a² + Φk'(q_b)/h_b²] r̂ − Σ_b m_b ½[ζ_a F_ab(h_a)/Ω_a
-/// + ζ_b F_ab(h_b)/Ω_b] r̂. Beyond 2 max(h_a, h_b) this is Newtonian gravity. Zero-mass
+/// dv_a/dt = −Σ_b m_b ½[Φk'(q_a)/h_a² + Φk'(q_b)/h_b²] r̂
+///           − Σ_b m_b ½[ζ_a F_ab(h_a)/Ω_a + ζ_b F_ab(h_b)/Ω_b] r̂.
+/// Beyond 2 max(h_a, h_b) this is Newtonian gravity. Zero-mass
 /// lanes (padding) and the self pair (d = 0) add no force.
 #[inline(always)]
 pub fn softened_pair<L: Lane>(
