@@ -1,4 +1,5 @@
 //! Self-gravity: the tree against direct summation (tests.md G1), the ζ terms against the
+#![allow(clippy::needless_range_loop)]
 //! energy they must conserve, and the uniform-sphere potential (G2).
 
 use lodestar::gravity::{compute_gravity, direct_sum};
