@@ -206,6 +206,23 @@ impl Simulation {
         Ok(())
     }
 
+    /// Steps until `target`, the last step shortened to land on it (no output).
+    pub fn advance_to(&mut self, target: f64) -> Result<()> {
+        let eps = 1e-12 * target.abs().max(1e-300);
+        if !self.state.have_derivatives {
+            self.evaluate()?;
+        }
+        while self.state.time < target - eps {
+            let dt = self.next_dt().min(target - self.state.time);
+            let lands = self.state.time + dt >= target - eps;
+            self.step(dt)?;
+            if lands {
+                self.state.time = target;
+            }
+        }
+        Ok(())
+    }
+
     /// The step the integrator asks for next.
     pub fn next_dt(&self) -> f64 {
         if self.state.dt_next > 0.0 {

@@ -156,6 +156,14 @@ pub fn freefall(
     // "P = 0 (or u ≪ GM/R)": c_s² = 2u/3 = 1e-8 GM/R, far below the collapse's speeds
     let p = lattice_sphere(n, lattice, 1.5e-8, |r| r)?;
     let mut params = gravity_params("freefall", EosKind::Isothermal, t_end, dt_out);
+    // dust has no shocks to capture: without pressure, viscosity would act on the uniform
+    // compression alone, as a spurious pressure at the edge
+    params.viscosity = Viscosity {
+        switch: false,
+        alpha: 0.0,
+        alpha_min: 0.0,
+        alpha_max: 1.0,
+    };
     if let Some(c) = rho_crit {
         let rho0 = 3.0 / (4.0 * std::f64::consts::PI);
         let rho_crit = c * rho0;
