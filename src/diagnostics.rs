@@ -84,6 +84,23 @@ pub fn totals(p: &Particles, prm: &RunParams) -> Totals {
             t.divb_max = t.divb_max.max(e);
         }
     }
+    let sk = &p.sinks;
+    for s in 0..sk.len() {
+        let (m, v) = (sk.mass[s], sk.velocity(s));
+        t.ekin += 0.5 * m * v.iter().map(|c| c * c).sum::<f64>();
+        // ½ Σ_gas m Φ counts half of each gas–sink pair; the sinks' ½ M Φ the other half
+        t.epot += 0.5 * m * sk.gpot[s];
+        for d in 0..3 {
+            t.momentum[d] += m * v[d];
+        }
+        t.msink_total += m;
+        t.maccreted_total += sk.m_accreted[s];
+    }
+    let l_sinks = sk.angular_momentum();
+    for d in 0..3 {
+        t.angular_momentum[d] += l_sinks[d];
+    }
+    t.nsink = sk.len();
     t.divb_mean /= p.len().max(1) as f64;
     if !t.dt_min.is_finite() {
         t.dt_min = 0.0;

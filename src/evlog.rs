@@ -32,12 +32,26 @@ pub const COLUMNS: [&str; 22] = [
     "n_active",
 ];
 
+/// Columns of `DIR/sinks.ev`: one row per sink per log interval.
+pub const SINK_COLUMNS: [&str; 15] = [
+    "time", "sink_id", "mass", "x", "y", "z", "vx", "vy", "vz", "spinx", "spiny", "spinz", "macc",
+    "mdot", "tform",
+];
+
+/// Columns of `DIR/accretion.ev`: one row per accreted particle, its position and velocity
+/// relative to the sink at accretion (for latitude–longitude maps).
+pub const ACCRETION_COLUMNS: [&str; 10] = [
+    "time", "sink_id", "iorig", "mass", "dx", "dy", "dz", "dvx", "dvy", "dvz",
+];
+
+/// An `.ev` file with fixed columns, appended row by row.
 pub struct EvLog {
     path: PathBuf,
+    columns: &'static [&'static str],
 }
 
-fn header() -> String {
-    let cols: Vec<String> = COLUMNS
+fn header(columns: &[&str]) -> String {
+    let cols: Vec<String> = columns
         .iter()
         .enumerate()
         .map(|(i, c)| format!("[{:02} {c}]", i + 1))
@@ -74,28 +88,35 @@ fn row(time: f64, t: &Totals) -> String {
         t.dt_min,
         t.n_active as f64,
     ];
+    format_row(&vals)
+}
+
+fn format_row(vals: &[f64]) -> String {
     let cells: Vec<String> = vals.iter().map(|v| format!("{v:18.10e}")).collect();
     format!("{}\n", cells.join(" "))
 }
 
 impl EvLog {
     /// Starts a new log (a fresh run).
-    pub fn create(path: &Path) -> Result<Self> {
-        std::fs::write(path, header()).map_err(|e| Error::io(path, e))?;
+    pub fn create(path: &Path, columns: &'static [&'static str]) -> Result<Self> {
+        std::fs::write(path, header(columns)).map_err(|e| Error::io(path, e))?;
         Ok(EvLog {
             path: path.to_path_buf(),
+            columns,
         })
     }
 
     /// Continues an existing log from `time`: rows after it (from the interrupted run's
     /// progress past its last snapshot) are dropped, written atomically.
-    pub fn resume(path: &Path, time: f64) -> Result<Self> {
+    pub fn resume(path: &Path, columns: &'static [&'static str], time: f64) -> Result<Self> {
         let text = match std::fs::read_to_string(path) {
             Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Self::create(path),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Self::create(path, columns)
+            }
             Err(e) => return Err(Error::io(path, e)),
         };
-        let mut kept = header();
+        let mut kept = header(columns);
         for line in text.lines().filter(|l| !l.starts_with('#')) {
             let t: f64 = line
                 .split_whitespace()
@@ -114,15 +135,36 @@ impl EvLog {
         std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
         Ok(EvLog {
             path: path.to_path_buf(),
+            columns,
         })
     }
 
+    /// Appends one row of evolution.ev.
     pub fn append(&mut self, time: f64, totals: &Totals) -> Result<()> {
+        self.append_rows(&[row(time, totals)])
+    }
+
+    /// Appends rows of values, one per slice, each as long as the columns.
+    pub fn append_values(&mut self, rows: &[Vec<f64>]) -> Result<()> {
+        let text: Vec<String> = rows
+            .iter()
+            .map(|vals| {
+                debug_assert_eq!(vals.len(), self.columns.len());
+                format_row(vals)
+            })
+            .collect();
+        self.append_rows(&text)
+    }
+
+    fn append_rows(&mut self, rows: &[String]) -> Result<()> {
+        if rows.is_empty() {
+            return Ok(());
+        }
         let mut f = std::fs::OpenOptions::new()
             .append(true)
             .open(&self.path)
             .map_err(|e| Error::io(&self.path, e))?;
-        f.write_all(row(time, totals).as_bytes())
+        f.write_all(rows.concat().as_bytes())
             .map_err(|e| Error::io(&self.path, e))
     }
 }

@@ -69,6 +69,8 @@ struct StepStart {
     divv: Vec<f64>,
     /// y0 and k1 of every [`evolved`] variable, in its order
     y0: Vec<(Vec<f64>, Vec<f64>)>,
+    /// the sinks' positions, velocities and accelerations
+    sinks: [[Vec<f64>; 3]; 3],
 }
 
 impl StepStart {
@@ -81,6 +83,11 @@ impl StepStart {
                 .into_iter()
                 .map(|(y, k, _)| (y.clone(), k.clone()))
                 .collect(),
+            sinks: [
+                p.sinks.pos.clone(),
+                p.sinks.vel.clone(),
+                p.sinks.acc.clone(),
+            ],
         }
     }
 }
@@ -103,6 +110,14 @@ fn advance(p: &mut Particles, s: &StepStart, prm: &RunParams, dt: f64, w1: f64, 
             .zip(&s.y0[d].0)
             .zip(vel)
             .for_each(|(((x, x0), v0), v)| *x = x0 + dt * (w1 * v0 + w2 * v));
+    }
+    let [x0, v0, a0] = &s.sinks;
+    let sk = &mut p.sinks;
+    for d in 0..3 {
+        for j in 0..sk.len() {
+            sk.pos[d][j] = x0[d][j] + dt * (w1 * v0[d][j] + w2 * sk.vel[d][j]);
+            sk.vel[d][j] = v0[d][j] + dt * (w1 * a0[d][j] + w2 * sk.acc[d][j]);
+        }
     }
     for ((y, k, bounds), (y0, k1)) in evolved(p, prm).into_iter().zip(&s.y0) {
         let (lo, hi) = bounds.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
@@ -166,7 +181,33 @@ pub fn rkf_step(
         })
         .collect();
     let dt_min = p.dt.par_iter().cloned().reduce(|| f64::INFINITY, f64::min);
-    Ok(dt_min.min(2.0 * dt).min(ip.dt_max))
+    Ok(dt_min
+        .min(sink_step(p, prm, &s, dt))
+        .min(2.0 * dt)
+        .min(ip.dt_max))
+}
+
+/// The sinks' step from the same error estimate at their own tolerance (sphNG: 1e-9).
+fn sink_step(p: &Particles, prm: &RunParams, s: &StepStart, dt: f64) -> f64 {
+    let Some(sp) = &prm.sinks else {
+        return f64::INFINITY;
+    };
+    let [_, v0, a0] = &s.sinks;
+    let sk = &p.sinks;
+    (0..sk.len())
+        .map(|j| {
+            let err = (0..3).fold(0.0f64, |e, d| {
+                e.max((v0[d][j] - sk.vel[d][j]).abs())
+                    .max((a0[d][j] - sk.acc[d][j]).abs())
+            });
+            let eps = E1 * dt * err;
+            if eps > 0.0 {
+                dt * (sp.tol / eps).sqrt()
+            } else {
+                f64::INFINITY
+            }
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// sphNG's Courant criterion (spec §11), with the MHD and cleaning speeds:

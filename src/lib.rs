@@ -26,6 +26,7 @@ pub mod particles;
 pub mod plot;
 pub mod setup;
 pub mod simulation;
+pub mod sinks;
 pub mod snapshot;
 pub mod tree;
 pub mod units;

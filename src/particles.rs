@@ -55,6 +55,8 @@ pub struct Particles {
     pub alpha_b: Vec<f64>,
     pub dbrho: [Vec<f64>; 3],
     pub dpsi: Vec<f64>,
+    /// the sink particles (not gas: none of the arrays above holds them)
+    pub sinks: crate::sinks::Sinks,
 }
 
 impl Particles {

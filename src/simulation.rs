@@ -4,7 +4,7 @@
 use crate::density::{compute_density, DensityStats};
 use crate::diagnostics::totals;
 use crate::error::{Error, Result};
-use crate::evlog::EvLog;
+use crate::evlog::{EvLog, ACCRETION_COLUMNS, COLUMNS, SINK_COLUMNS};
 use crate::force::{compute_forces, ForceStats};
 use crate::gravity::compute_gravity;
 use crate::integrator::{initial_step, rkf_step};
@@ -12,6 +12,7 @@ use crate::magnetic::compute_field_gradients;
 use crate::morton;
 use crate::params::{Domain, RunParams};
 use crate::particles::Particles;
+use crate::sinks::{accrete, sink_gravity, try_create, Accretion};
 use crate::snapshot::{self, list_snapshots, snapshot_path, IntegratorState};
 use crate::tree::Tree;
 use lodestar_kernels::Simd;
@@ -46,6 +47,8 @@ pub struct Simulation {
     pub kernels: KernelPath,
     pub counters: Counters,
     pub density_stats: DensityStats,
+    /// particles accreted by sinks since the caller last drained this
+    pub accretions: Vec<Accretion>,
     tree: Option<Tree>,
 }
 
@@ -85,6 +88,7 @@ fn evaluate(
             KernelPath::Scalar => compute_gravity::<f64>(parts, tree, domain, g),
         };
     }
+    sink_gravity(parts);
     let t5 = Instant::now();
     counters.evaluations += 1;
     counters.particle_updates += parts.len() as u64;
@@ -105,6 +109,7 @@ impl Simulation {
             kernels: KernelPath::Simd,
             counters: Counters::default(),
             density_stats: DensityStats::default(),
+            accretions: Vec::new(),
             tree: None,
         }
     }
@@ -203,7 +208,24 @@ impl Simulation {
         self.state.time += dt;
         self.state.step += 1;
         self.state.dt_next = dt_next;
+        self.sink_events();
         Ok(())
+    }
+
+    /// End-of-step sink work (spec §9): unconditional accretion, then at most one new sink.
+    /// Accreted particles leave their neighbours' derivatives as they were (the sink takes
+    /// the mass-weighted acceleration, as Phantom does); a new sink is followed by a fresh
+    /// evaluation before the next step.
+    fn sink_events(&mut self) {
+        let n = self.parts.len();
+        let events = accrete(&mut self.parts, self.state.time);
+        self.accretions.extend(events);
+        if try_create(&mut self.parts, &self.params, self.state.time).is_ok() {
+            self.state.have_derivatives = false;
+        }
+        if self.parts.len() != n {
+            self.tree = None;
+        }
     }
 
     /// Steps until `target`, the last step shortened to land on it (no output).
@@ -301,12 +323,17 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
             params.run.problem
         )));
     }
-    let ev_path = dir.join("evolution.ev");
-    let mut log = if resume {
-        EvLog::resume(&ev_path, snap.state.time)?
-    } else {
-        EvLog::create(&ev_path)?
+    let open_log = |name: &str, columns: &'static [&'static str]| {
+        let path = dir.join(name);
+        if resume {
+            EvLog::resume(&path, columns, snap.state.time)
+        } else {
+            EvLog::create(&path, columns)
+        }
     };
+    let mut log = open_log("evolution.ev", &COLUMNS)?;
+    let mut sink_log = open_log("sinks.ev", &SINK_COLUMNS)?;
+    let mut accretion_log = open_log("accretion.ev", &ACCRETION_COLUMNS)?;
     if snap.parts.mhd != params.mhd.is_some() {
         let has = |b: bool| if b { "has" } else { "has no" };
         return Err(Error::Usage(format!(
@@ -322,8 +349,10 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
     if !sim.state.have_derivatives {
         sim.evaluate()?;
     }
+    let mut last_log = (sim.state.time, sink_masses(&sim.parts));
     if !resume {
         log.append(sim.state.time, &totals(&sim.parts, &sim.params))?;
+        sink_log.append_values(&sink_rows(&sim.parts, sim.state.time, &last_log))?;
     }
     let prm = sim.params.run.clone();
     let eps = 1e-12 * prm.t_end.max(prm.dt_out);
@@ -341,8 +370,11 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
         if hits_output {
             sim.state.time = target;
         }
+        accretion_log.append_values(&accretion_rows(&mut sim.accretions))?;
         if hits_output || prm.dt_log == 0.0 || sim.state.time >= next_log - eps {
             log.append(sim.state.time, &totals(&sim.parts, &sim.params))?;
+            sink_log.append_values(&sink_rows(&sim.parts, sim.state.time, &last_log))?;
+            last_log = (sim.state.time, sink_masses(&sim.parts));
             next_log = next_multiple(sim.state.time, prm.dt_log, eps);
         }
         if hits_output {
@@ -369,6 +401,53 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
         counters: sim.counters,
         wall_seconds: wall.elapsed().as_secs_f64(),
     })
+}
+
+/// Each sink's (id, mass).
+fn sink_masses(p: &Particles) -> Vec<(u64, f64)> {
+    p.sinks
+        .id
+        .iter()
+        .cloned()
+        .zip(p.sinks.mass.iter().cloned())
+        .collect()
+}
+
+/// Rows of sinks.ev at `time`; the accretion rate is the mass gained since the last row
+/// (`last`: its time and the masses then) over the time between.
+fn sink_rows(p: &Particles, time: f64, last: &(f64, Vec<(u64, f64)>)) -> Vec<Vec<f64>> {
+    let sk = &p.sinks;
+    (0..sk.len())
+        .map(|s| {
+            let before = last.1.iter().find(|(id, _)| *id == sk.id[s]);
+            let interval = time - last.0.max(sk.t_form[s]);
+            let gained = sk.mass[s] - before.map_or(0.0, |b| b.1);
+            let mdot = if interval > 0.0 {
+                gained / interval
+            } else {
+                0.0
+            };
+            let mut row = vec![time, sk.id[s] as f64, sk.mass[s]];
+            row.extend(sk.position(s));
+            row.extend(sk.velocity(s));
+            row.extend((0..3).map(|d| sk.spin[d][s]));
+            row.extend([sk.m_accreted[s], mdot, sk.t_form[s]]);
+            row
+        })
+        .collect()
+}
+
+/// Rows of accretion.ev for the pending events, which are drained.
+fn accretion_rows(events: &mut Vec<Accretion>) -> Vec<Vec<f64>> {
+    events
+        .drain(..)
+        .map(|e| {
+            let mut row = vec![e.time, e.sink_id as f64, e.particle_id as f64, e.mass];
+            row.extend(e.dx);
+            row.extend(e.dv);
+            row
+        })
+        .collect()
 }
 
 /// The first multiple of `interval` after `t` (by more than `eps`); infinity if interval is 0.

@@ -151,7 +151,7 @@ fn write_file(
     scalar(&hdr, "rho_c1", params.eos.rho_c1)?;
     scalar(&hdr, "rho_c2", params.eos.rho_c2)?;
     scalar(&hdr, "nparttot", p.len() as i64)?;
-    scalar(&hdr, "nptmass", 0i32)?;
+    scalar(&hdr, "nptmass", p.sinks.len() as i32)?;
     scalar(&hdr, "ntypes", 8i32)?;
     let mut massoftype = [0.0f64; 8];
     let mut npartoftype = [0i32; 8];
@@ -215,6 +215,22 @@ fn write_file(
         array(&ig, "divB_symmetric", &reordered(&p.divb_sym, &order))?;
         vectors(&ig, "dbrho", &p.dbrho, &order)?;
         array(&ig, "dpsi", &reordered(&p.dpsi, &order))?;
+    }
+    if !p.sinks.is_empty() {
+        let sk = &p.sinks;
+        let sg = file.create_group("sinks")?;
+        let all: Vec<usize> = (0..sk.len()).collect();
+        vectors(&sg, "xyz", &sk.pos, &all)?;
+        vectors(&sg, "vxyz", &sk.vel, &all)?;
+        vectors(&sg, "axyz", &sk.acc, &all)?;
+        array(&sg, "m", &sk.mass)?;
+        array(&sg, "h", &sk.r_acc)?;
+        array(&sg, "hsoft", &sk.h_soft)?;
+        array(&sg, "maccreted", &sk.m_accreted)?;
+        vectors(&sg, "spinxyz", &sk.spin, &all)?;
+        array(&sg, "tlast", &sk.t_form)?;
+        let ids: Vec<i64> = sk.id.iter().map(|&i| i as i64).collect();
+        array(&sg, "iorig", &ids)?;
     }
     file.close()?;
     Ok(())
@@ -310,6 +326,9 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         du: read_vec(&ig, "integrator", "du", 1)?,
         dalpha: read_vec(&ig, "integrator", "dalpha", 1)?,
         dt: read_vec(&pg, "particles", "dt", 1)?,
+        // recomputed by every evaluation
+        zeta: vec![0.0; n],
+        gpot: vec![0.0; n],
         ..Default::default()
     };
     if ig.link_exists("b_over_rho") {
@@ -323,6 +342,36 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         parts.alpha_b = read_vec(&pg, "particles", "alphaB", 1)?;
         parts.dbrho = split3(read_vec(&ig, "integrator", "dbrho", 3)?);
         parts.dpsi = read_vec(&ig, "integrator", "dpsi", 1)?;
+    }
+    if let Ok(sg) = file.group("sinks") {
+        let ns = get_scalar(&hdr, "header", "nptmass")? as usize;
+        let vec1 = |name: &str| read_array::<f64>(path, &sg, "sinks", name, &[ns]);
+        let vec3 = |name: &str| read_array::<f64>(path, &sg, "sinks", name, &[ns, 3]).map(split3);
+        let sk = &mut parts.sinks;
+        sk.id = read_array::<i64>(path, &sg, "sinks", "iorig", &[ns])?
+            .into_iter()
+            .map(|i| i as u64)
+            .collect();
+        sk.pos = vec3("xyz")?;
+        sk.vel = vec3("vxyz")?;
+        sk.acc = vec3("axyz")?;
+        sk.mass = vec1("m")?;
+        sk.r_acc = vec1("h")?;
+        sk.h_soft = vec1("hsoft")?;
+        sk.m_accreted = vec1("maccreted")?;
+        sk.spin = vec3("spinxyz")?;
+        sk.t_form = vec1("tlast")?;
+        sk.gpot = vec![0.0; ns];
+        let values = sk.pos.iter().chain(&sk.vel).chain(&sk.acc).chain(&sk.spin);
+        let finite = values
+            .chain([&sk.mass, &sk.r_acc, &sk.h_soft, &sk.m_accreted, &sk.t_form])
+            .all(|a| a.iter().all(|v| v.is_finite()));
+        if !finite || sk.mass.iter().chain(&sk.r_acc).any(|&v| v <= 0.0) {
+            return Err(bad(
+                "sink data contains NaN, infinity or a non-positive mass or accretion radius"
+                    .into(),
+            ));
+        }
     }
     let finite = parts
         .arrays_mut()

@@ -1,0 +1,492 @@
+//! Sink particles (Bate, Bonnell & Price 1995; spec equations.md §9): point masses that
+//! feel and exert gravity, accrete every gas particle that enters their accretion radius,
+//! and form from the densest gas once it passes the creation tests. Sinks carry no field
+//! and no pressure. They are few, so every sum over them is direct.
+
+use crate::eos::pressure_sound_speed;
+use crate::params::{EosKind, RunParams, SinkParams};
+use crate::particles::Particles;
+use lodestar_kernels::cubic::{self, phi_and_dphi};
+use rayon::prelude::*;
+
+/// The sinks, as a structure of arrays.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Sinks {
+    pub id: Vec<u64>,
+    pub mass: Vec<f64>,
+    pub pos: [Vec<f64>; 3],
+    pub vel: [Vec<f64>; 3],
+    /// acceleration (the FSAL derivative of the velocity)
+    pub acc: [Vec<f64>; 3],
+    /// accretion radius
+    pub r_acc: Vec<f64>,
+    /// gravitational softening length (0: a point mass)
+    pub h_soft: Vec<f64>,
+    /// spin angular momentum: the orbital angular momentum of what it swallowed
+    pub spin: [Vec<f64>; 3],
+    /// mass accreted since formation (the formation clump included)
+    pub m_accreted: Vec<f64>,
+    /// formation time
+    pub t_form: Vec<f64>,
+    /// potential at the sink (gas and other sinks), for the energy
+    pub gpot: Vec<f64>,
+}
+
+impl Sinks {
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+
+    pub fn position(&self, s: usize) -> [f64; 3] {
+        std::array::from_fn(|d| self.pos[d][s])
+    }
+
+    pub fn velocity(&self, s: usize) -> [f64; 3] {
+        std::array::from_fn(|d| self.vel[d][s])
+    }
+
+    /// Adds a sink at rest-frame state with no spin.
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        id: u64,
+        mass: f64,
+        pos: [f64; 3],
+        vel: [f64; 3],
+        r_acc: f64,
+        h_soft: f64,
+        t_form: f64,
+    ) {
+        self.id.push(id);
+        self.mass.push(mass);
+        for d in 0..3 {
+            self.pos[d].push(pos[d]);
+            self.vel[d].push(vel[d]);
+            self.acc[d].push(0.0);
+            self.spin[d].push(0.0);
+        }
+        self.r_acc.push(r_acc);
+        self.h_soft.push(h_soft);
+        self.m_accreted.push(0.0);
+        self.t_form.push(t_form);
+        self.gpot.push(0.0);
+    }
+
+    /// Total angular momentum about the origin, orbital plus spin.
+    pub fn angular_momentum(&self) -> [f64; 3] {
+        let mut l = [0.0; 3];
+        for s in 0..self.len() {
+            let (x, v) = (self.position(s), self.velocity(s));
+            let orbital = cross(x, v);
+            for d in 0..3 {
+                l[d] += self.mass[s] * orbital[d] + self.spin[d][s];
+            }
+        }
+        l
+    }
+}
+
+pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Acceleration factor g(r) (a = −m g(r) d) and potential φ(r) (Φ = m φ) of a point mass
+/// softened with the cubic-spline kernel of length h, or plain Newtonian for h = 0.
+fn point_mass(r: f64, h: f64) -> (f64, f64) {
+    if h > 0.0 && r < 2.0 * h {
+        let (phi, dphi) = phi_and_dphi(r / h);
+        (dphi / (h * h * r.max(1e-300)), phi / h)
+    } else {
+        (1.0 / (r * r * r), -1.0 / r)
+    }
+}
+
+/// Sink–gas and sink–sink gravity (spec §9: unsoftened, as sphNG, unless a sink has a
+/// softening length, which then applies to its pairs). Adds to the gas accelerations and
+/// potentials and sets the sinks' accelerations and potentials. Sums over gas run in fixed
+/// chunks combined in order, so they do not depend on the thread count.
+pub fn sink_gravity(p: &mut Particles) {
+    let ns = p.sinks.len();
+    if ns == 0 {
+        return;
+    }
+    let sinks = std::mem::take(&mut p.sinks);
+    // gas feels every sink
+    let gas_terms: Vec<([f64; 3], f64)> = (0..p.len())
+        .into_par_iter()
+        .map(|i| {
+            let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
+            let mut a = [0.0; 3];
+            let mut phi = 0.0;
+            for s in 0..ns {
+                let d = sub(x, sinks.position(s));
+                let (g, f) = point_mass(dot(d, d).sqrt(), sinks.h_soft[s]);
+                for k in 0..3 {
+                    a[k] -= sinks.mass[s] * g * d[k];
+                }
+                phi += sinks.mass[s] * f;
+            }
+            (a, phi)
+        })
+        .collect();
+    for (i, (a, phi)) in gas_terms.into_iter().enumerate() {
+        for d in 0..3 {
+            p.acc[d][i] += a[d];
+        }
+        p.gpot[i] += phi;
+    }
+    // each sink feels the gas and the other sinks
+    const CHUNK: usize = 4096;
+    let mut sinks = sinks;
+    for s in 0..ns {
+        let xs = sinks.position(s);
+        let hs = sinks.h_soft[s];
+        let partial: Vec<([f64; 3], f64)> = (0..p.len())
+            .into_par_iter()
+            .step_by(CHUNK)
+            .map(|start| {
+                let mut a = [0.0; 3];
+                let mut phi = 0.0;
+                for i in start..(start + CHUNK).min(p.len()) {
+                    let d = [
+                        xs[0] - p.pos[0][i],
+                        xs[1] - p.pos[1][i],
+                        xs[2] - p.pos[2][i],
+                    ];
+                    let (g, f) = point_mass(dot(d, d).sqrt(), hs);
+                    for k in 0..3 {
+                        a[k] -= p.mass[i] * g * d[k];
+                    }
+                    phi += p.mass[i] * f;
+                }
+                (a, phi)
+            })
+            .collect();
+        let mut a = [0.0; 3];
+        let mut phi = 0.0;
+        for (pa, pp) in partial {
+            for k in 0..3 {
+                a[k] += pa[k];
+            }
+            phi += pp;
+        }
+        for t in (0..ns).filter(|&t| t != s) {
+            let d = sub(xs, sinks.position(t));
+            let (g, f) = point_mass(dot(d, d).sqrt(), hs.max(sinks.h_soft[t]));
+            for k in 0..3 {
+                a[k] -= sinks.mass[t] * g * d[k];
+            }
+            phi += sinks.mass[t] * f;
+        }
+        for d in 0..3 {
+            sinks.acc[d][s] = a[d];
+        }
+        sinks.gpot[s] = phi;
+    }
+    p.sinks = sinks;
+}
+
+/// One accreted particle, as `accretion.ev` records it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Accretion {
+    pub time: f64,
+    pub sink_id: u64,
+    pub particle_id: u64,
+    pub mass: f64,
+    /// position and velocity relative to the sink, before the merge
+    pub dx: [f64; 3],
+    pub dv: [f64; 3],
+}
+
+/// Merges bodies (mass, position, velocity, acceleration) into sink `s`: mass, linear
+/// momentum and angular momentum (orbital about the new centre of mass, into the spin) are
+/// conserved; the acceleration is mass-weighted (Phantom `test_accretion`).
+fn merge(sinks: &mut Sinks, s: usize, bodies: &[(f64, [f64; 3], [f64; 3], [f64; 3])]) {
+    let m0 = sinks.mass[s];
+    let (x0, v0) = (sinks.position(s), sinks.velocity(s));
+    let a0: [f64; 3] = std::array::from_fn(|d| sinks.acc[d][s]);
+    let mut m = m0;
+    let mut mx: [f64; 3] = std::array::from_fn(|d| m0 * x0[d]);
+    let mut mv: [f64; 3] = std::array::from_fn(|d| m0 * v0[d]);
+    let mut ma: [f64; 3] = std::array::from_fn(|d| m0 * a0[d]);
+    for (mb, x, v, a) in bodies {
+        m += mb;
+        for d in 0..3 {
+            mx[d] += mb * x[d];
+            mv[d] += mb * v[d];
+            ma[d] += mb * a[d];
+        }
+    }
+    let x_new = mx.map(|c| c / m);
+    let v_new = mv.map(|c| c / m);
+    // spin += Σ m (x − x_new) × (v − v_new) over the old sink and every body
+    let mut spin = [0.0; 3];
+    for (mb, x, v) in std::iter::once((m0, x0, v0)).chain(bodies.iter().map(|b| (b.0, b.1, b.2))) {
+        let l = cross(sub(x, x_new), sub(v, v_new));
+        for d in 0..3 {
+            spin[d] += mb * l[d];
+        }
+    }
+    sinks.mass[s] = m;
+    sinks.m_accreted[s] += m - m0;
+    for d in 0..3 {
+        sinks.pos[d][s] = x_new[d];
+        sinks.vel[d][s] = v_new[d];
+        sinks.acc[d][s] = ma[d] / m;
+        sinks.spin[d][s] += spin[d];
+    }
+}
+
+/// Unconditional accretion (paper §3, sphNG `iphase = 1`): every gas particle closer than
+/// r_acc to a sink is removed into the nearest such sink. Returns what was accreted.
+pub fn accrete(p: &mut Particles, time: f64) -> Vec<Accretion> {
+    let ns = p.sinks.len();
+    if ns == 0 {
+        return Vec::new();
+    }
+    let sinks = &p.sinks;
+    let target: Vec<Option<usize>> = (0..p.len())
+        .into_par_iter()
+        .map(|i| {
+            let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
+            (0..ns)
+                .map(|s| {
+                    let d = sub(x, sinks.position(s));
+                    (dot(d, d), s)
+                })
+                .filter(|&(r2, s)| r2 < sinks.r_acc[s] * sinks.r_acc[s])
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(_, s)| s)
+        })
+        .collect();
+    if target.iter().all(Option::is_none) {
+        return Vec::new();
+    }
+    let mut events = Vec::new();
+    for s in 0..ns {
+        let mut bodies = Vec::new();
+        // in id order, so the merge does not depend on the particle order
+        let mut mine: Vec<usize> = (0..p.len()).filter(|&i| target[i] == Some(s)).collect();
+        mine.sort_unstable_by_key(|&i| p.id[i]);
+        let (xs, vs) = (p.sinks.position(s), p.sinks.velocity(s));
+        for i in mine {
+            let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
+            let v = [p.vel[0][i], p.vel[1][i], p.vel[2][i]];
+            let a = [p.acc[0][i], p.acc[1][i], p.acc[2][i]];
+            bodies.push((p.mass[i], x, v, a));
+            events.push(Accretion {
+                time,
+                sink_id: p.sinks.id[s],
+                particle_id: p.id[i],
+                mass: p.mass[i],
+                dx: sub(x, xs),
+                dv: sub(v, vs),
+            });
+        }
+        if !bodies.is_empty() {
+            merge(&mut p.sinks, s, &bodies);
+        }
+    }
+    let keep: Vec<bool> = target.iter().map(Option::is_none).collect();
+    p.retain(&keep);
+    events
+}
+
+/// Why a candidate did not become a sink (spec §9 creation tests, in the order applied).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Refusal {
+    /// no gas denser than ρ_crit outside r_crit of every sink
+    NoCandidate,
+    /// h ≥ r_acc/2
+    SmoothingLengthTooLarge,
+    /// a neighbour is not active on this step
+    NeighbourInactive,
+    /// ∇·v > 0
+    Expanding,
+    /// ∇·a ≥ 0
+    AccelerationDiverging,
+    /// α = E_th/|E_grav| > 1/2
+    TooHot,
+    /// α + β > 1 with β = E_rot/|E_grav|
+    TooMuchRotation,
+    /// E_kin + E_th + E_grav ≥ 0
+    Unbound,
+}
+
+/// What the creation tests measured for a candidate.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ClumpEnergies {
+    pub kinetic: f64,
+    pub rotational: f64,
+    pub thermal: f64,
+    pub gravitational: f64,
+    pub div_a: f64,
+}
+
+/// Specific thermal energy for the creation test: u for adiabatic gas, (3/2)P/ρ in
+/// isothermal ranges and (P/ρ)/(Γ − 1) where the barotropic law stiffens (spec §9).
+fn thermal_energy(prm: &RunParams, rho: f64, u: f64) -> f64 {
+    let (pressure, c) = pressure_sound_speed(&prm.eos, rho, u);
+    match prm.eos.kind {
+        EosKind::Adiabatic => u,
+        EosKind::Isothermal => 1.5 * pressure / rho,
+        EosKind::Barotropic => {
+            let gamma = c * c * rho / pressure.max(1e-300);
+            if gamma > 1.0 + 1e-9 {
+                pressure / rho / (gamma - 1.0)
+            } else {
+                1.5 * pressure / rho
+            }
+        }
+    }
+}
+
+/// The creation tests for the densest eligible gas particle (spec §9, sphNG + Phantom),
+/// given the latest derivatives. `active[i]` says whether particle i is on this step. On
+/// success returns the candidate and its clump (the gas within r_acc of it).
+pub fn creation_candidate(
+    p: &Particles,
+    prm: &RunParams,
+    sp: &SinkParams,
+    active: &dyn Fn(usize) -> bool,
+) -> Result<(usize, Vec<usize>, ClumpEnergies), (Refusal, ClumpEnergies)> {
+    let none = ClumpEnergies::default();
+    let x_of = |i: usize| [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
+    let far_from_sinks = |i: usize| {
+        (0..p.sinks.len()).all(|s| {
+            let d = sub(x_of(i), p.sinks.position(s));
+            dot(d, d) >= sp.r_crit * sp.r_crit
+        })
+    };
+    let cand = (0..p.len())
+        .filter(|&i| p.rho[i] > sp.rho_crit && far_from_sinks(i))
+        .max_by(|&a, &b| p.rho[a].total_cmp(&p.rho[b]).then(p.id[b].cmp(&p.id[a])))
+        .ok_or((Refusal::NoCandidate, none))?;
+    if 2.0 * p.h[cand] >= sp.r_acc {
+        return Err((Refusal::SmoothingLengthTooLarge, none));
+    }
+    let xc = x_of(cand);
+    let within = |i: usize, r: f64| {
+        let d = sub(x_of(i), xc);
+        dot(d, d) < r * r
+    };
+    let neighbours: Vec<usize> = (0..p.len())
+        .filter(|&i| within(i, 2.0 * p.h[cand]))
+        .collect();
+    if !neighbours.iter().all(|&i| active(i)) {
+        return Err((Refusal::NeighbourInactive, none));
+    }
+    if p.divv[cand] > 0.0 {
+        return Err((Refusal::Expanding, none));
+    }
+    let clump: Vec<usize> = (0..p.len()).filter(|&i| within(i, sp.r_acc)).collect();
+    let vc = [p.vel[0][cand], p.vel[1][cand], p.vel[2][cand]];
+    let ac = [p.acc[0][cand], p.acc[1][cand], p.acc[2][cand]];
+    let mut e = ClumpEnergies::default();
+    // ∇·a ∝ Σ_b m_b (a_b − a_c)·∇_c W(h̄) over the clump (sphNG `divai`)
+    for &b in clump.iter().filter(|&&b| b != cand) {
+        let d = sub(xc, x_of(b));
+        let r = dot(d, d).sqrt();
+        let h_mean = 0.5 * (p.h[cand] + p.h[b]);
+        let grad = cubic::dwdr(r, h_mean) / r;
+        let da = [
+            p.acc[0][b] - ac[0],
+            p.acc[1][b] - ac[1],
+            p.acc[2][b] - ac[2],
+        ];
+        e.div_a += p.mass[b] * grad * dot(da, d);
+    }
+    let mut rot = [0.0; 3];
+    for &b in &clump {
+        let dx = sub(x_of(b), xc);
+        let dv = sub([p.vel[0][b], p.vel[1][b], p.vel[2][b]], vc);
+        let m = p.mass[b];
+        e.kinetic += 0.5 * m * dot(dv, dv);
+        e.thermal += m * thermal_energy(prm, p.rho[b], p.u[b]);
+        let l = cross(dx, dv);
+        let perp = [
+            dx[1] * dx[1] + dx[2] * dx[2],
+            dx[0] * dx[0] + dx[2] * dx[2],
+            dx[0] * dx[0] + dx[1] * dx[1],
+        ];
+        for k in 0..3 {
+            if perp[k] > 0.0 {
+                rot[k] += 0.5 * m * l[k] * l[k] / perp[k];
+            }
+        }
+    }
+    e.rotational = dot(rot, rot).sqrt();
+    // E_grav = Σ over pairs m_i m_j φ(r_ij, h̄) (softened)
+    for (k, &i) in clump.iter().enumerate() {
+        for &j in &clump[k + 1..] {
+            let d = sub(x_of(i), x_of(j));
+            let h = 0.5 * (p.h[i] + p.h[j]);
+            let (phi, _) = phi_and_dphi(dot(d, d).sqrt() / h);
+            e.gravitational += p.mass[i] * p.mass[j] * phi / h;
+        }
+    }
+    if e.div_a >= 0.0 {
+        return Err((Refusal::AccelerationDiverging, e));
+    }
+    let egrav = e.gravitational.abs();
+    let alpha = e.thermal / egrav;
+    let beta = e.rotational / egrav;
+    if alpha > 0.5 {
+        return Err((Refusal::TooHot, e));
+    }
+    if alpha + beta > 1.0 {
+        return Err((Refusal::TooMuchRotation, e));
+    }
+    if e.kinetic + e.thermal + e.gravitational >= 0.0 {
+        return Err((Refusal::Unbound, e));
+    }
+    Ok((cand, clump, e))
+}
+
+/// Tries to form one sink from the densest eligible gas (every particle active: global
+/// steps). On success the clump is merged into a new sink (its B and ψ dropped with the
+/// particles) and its id is returned.
+pub fn try_create(p: &mut Particles, prm: &RunParams, time: f64) -> Result<u64, Refusal> {
+    let Some(sp) = prm.sinks.filter(|s| s.create) else {
+        return Err(Refusal::NoCandidate);
+    };
+    let (_, clump, _) = creation_candidate(p, prm, &sp, &|_| true).map_err(|(r, _)| r)?;
+    let id = p.sinks.id.iter().max().map_or(0, |m| m + 1);
+    let mut clump = clump;
+    clump.sort_unstable_by_key(|&i| p.id[i]);
+    let bodies: Vec<_> = clump
+        .iter()
+        .map(|&i| {
+            let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
+            let v = [p.vel[0][i], p.vel[1][i], p.vel[2][i]];
+            let a = [p.acc[0][i], p.acc[1][i], p.acc[2][i]];
+            (p.mass[i], x, v, a)
+        })
+        .collect();
+    p.sinks
+        .push(id, 0.0, [0.0; 3], [0.0; 3], sp.r_acc, sp.h_soft, time);
+    let new = p.sinks.len() - 1;
+    merge(&mut p.sinks, new, &bodies);
+    let mut keep = vec![true; p.len()];
+    for &i in &clump {
+        keep[i] = false;
+    }
+    p.retain(&keep);
+    Ok(id)
+}
