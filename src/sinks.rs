@@ -214,10 +214,29 @@ pub struct Accretion {
     pub dv: [f64; 3],
 }
 
-/// Merges bodies (mass, position, velocity, acceleration) into sink `s`: mass, linear
+/// A point mass being merged into a sink.
+#[derive(Clone, Copy, Debug)]
+struct Body {
+    mass: f64,
+    pos: [f64; 3],
+    vel: [f64; 3],
+    acc: [f64; 3],
+}
+
+/// Gas particle i as a [`Body`].
+fn gas_body(p: &Particles, i: usize) -> Body {
+    Body {
+        mass: p.mass[i],
+        pos: [p.pos[0][i], p.pos[1][i], p.pos[2][i]],
+        vel: [p.vel[0][i], p.vel[1][i], p.vel[2][i]],
+        acc: [p.acc[0][i], p.acc[1][i], p.acc[2][i]],
+    }
+}
+
+/// Merges bodies into sink `s`: mass, linear
 /// momentum and angular momentum (orbital about the new centre of mass, into the spin) are
 /// conserved; the acceleration is mass-weighted (Phantom `test_accretion`).
-fn merge(sinks: &mut Sinks, s: usize, bodies: &[(f64, [f64; 3], [f64; 3], [f64; 3])]) {
+fn merge(sinks: &mut Sinks, s: usize, bodies: &[Body]) {
     let m0 = sinks.mass[s];
     let (x0, v0) = (sinks.position(s), sinks.velocity(s));
     let a0: [f64; 3] = std::array::from_fn(|d| sinks.acc[d][s]);
@@ -225,19 +244,21 @@ fn merge(sinks: &mut Sinks, s: usize, bodies: &[(f64, [f64; 3], [f64; 3], [f64; 
     let mut mx: [f64; 3] = std::array::from_fn(|d| m0 * x0[d]);
     let mut mv: [f64; 3] = std::array::from_fn(|d| m0 * v0[d]);
     let mut ma: [f64; 3] = std::array::from_fn(|d| m0 * a0[d]);
-    for (mb, x, v, a) in bodies {
-        m += mb;
+    for b in bodies {
+        m += b.mass;
         for d in 0..3 {
-            mx[d] += mb * x[d];
-            mv[d] += mb * v[d];
-            ma[d] += mb * a[d];
+            mx[d] += b.mass * b.pos[d];
+            mv[d] += b.mass * b.vel[d];
+            ma[d] += b.mass * b.acc[d];
         }
     }
     let x_new = mx.map(|c| c / m);
     let v_new = mv.map(|c| c / m);
     // spin += Σ m (x − x_new) × (v − v_new) over the old sink and every body
     let mut spin = [0.0; 3];
-    for (mb, x, v) in std::iter::once((m0, x0, v0)).chain(bodies.iter().map(|b| (b.0, b.1, b.2))) {
+    for (mb, x, v) in
+        std::iter::once((m0, x0, v0)).chain(bodies.iter().map(|b| (b.mass, b.pos, b.vel)))
+    {
         let l = cross(sub(x, x_new), sub(v, v_new));
         for d in 0..3 {
             spin[d] += mb * l[d];
@@ -286,17 +307,15 @@ pub fn accrete(p: &mut Particles, time: f64) -> Vec<Accretion> {
         mine.sort_unstable_by_key(|&i| p.id[i]);
         let (xs, vs) = (p.sinks.position(s), p.sinks.velocity(s));
         for i in mine {
-            let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
-            let v = [p.vel[0][i], p.vel[1][i], p.vel[2][i]];
-            let a = [p.acc[0][i], p.acc[1][i], p.acc[2][i]];
-            bodies.push((p.mass[i], x, v, a));
+            let b = gas_body(p, i);
+            bodies.push(b);
             events.push(Accretion {
                 time,
                 sink_id: p.sinks.id[s],
                 particle_id: p.id[i],
-                mass: p.mass[i],
-                dx: sub(x, xs),
-                dv: sub(v, vs),
+                mass: b.mass,
+                dx: sub(b.pos, xs),
+                dv: sub(b.vel, vs),
             });
         }
         if !bodies.is_empty() {
@@ -470,15 +489,7 @@ pub fn try_create(p: &mut Particles, prm: &RunParams, time: f64) -> Result<u64, 
     let id = p.sinks.id.iter().max().map_or(0, |m| m + 1);
     let mut clump = clump;
     clump.sort_unstable_by_key(|&i| p.id[i]);
-    let bodies: Vec<_> = clump
-        .iter()
-        .map(|&i| {
-            let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
-            let v = [p.vel[0][i], p.vel[1][i], p.vel[2][i]];
-            let a = [p.acc[0][i], p.acc[1][i], p.acc[2][i]];
-            (p.mass[i], x, v, a)
-        })
-        .collect();
+    let bodies: Vec<Body> = clump.iter().map(|&i| gas_body(p, i)).collect();
     p.sinks
         .push(id, 0.0, [0.0; 3], [0.0; 3], sp.r_acc, sp.h_soft, time);
     let new = p.sinks.len() - 1;
