@@ -1,0 +1,248 @@
+//! Sink particles: exact accretion bookkeeping (tests.md S1), the creation tests and each of
+//! their failure modes (S2), and a sink forming at the analytic time of a collapse (S3).
+#![allow(clippy::needless_range_loop)]
+
+use lodestar::params::SinkParams;
+use lodestar::particles::Particles;
+use lodestar::setup::gravity::{freefall, gravity_params};
+use lodestar::setup::{fill_lattice, Lattice};
+use lodestar::simulation::Simulation;
+use lodestar::sinks::{accrete, creation_candidate, cross, try_create, Refusal};
+use lodestar::snapshot::IntegratorState;
+
+fn total_momentum(p: &Particles) -> [f64; 3] {
+    let mut m = [0.0; 3];
+    for i in 0..p.len() {
+        for d in 0..3 {
+            m[d] += p.mass[i] * p.vel[d][i];
+        }
+    }
+    for s in 0..p.sinks.len() {
+        for d in 0..3 {
+            m[d] += p.sinks.mass[s] * p.sinks.vel[d][s];
+        }
+    }
+    m
+}
+
+fn total_angular_momentum(p: &Particles) -> [f64; 3] {
+    let mut l = p.sinks.angular_momentum();
+    for i in 0..p.len() {
+        let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
+        let v = [p.vel[0][i], p.vel[1][i], p.vel[2][i]];
+        let o = cross(x, v);
+        for d in 0..3 {
+            l[d] += p.mass[i] * o[d];
+        }
+    }
+    l
+}
+
+/// S1 (Phantom `test_accretion`): two gas particles inside a sink's accretion radius.
+#[test]
+fn s1_accretion_of_two_particles_is_exact() {
+    let mut p = Particles::default();
+    p.push(0, 5.0, [5.0; 3], [40.0, 40.0, -10.0], 0.0, 1.0);
+    p.push(1, 5.0, [5.0; 3], [120.0, 120.0, -30.0], 0.0, 1.0);
+    for i in 0..2 {
+        for d in 0..3 {
+            p.acc[d][i] = 20.0;
+        }
+    }
+    p.sinks.push(7, 10.0, [1.0; 3], [-40.0; 3], 20.0, 0.0, 0.0);
+    for d in 0..3 {
+        p.sinks.acc[d][0] = 40.0;
+    }
+    let (mom0, ang0) = (total_momentum(&p), total_angular_momentum(&p));
+    let events = accrete(&mut p, 0.5);
+    assert_eq!(events.len(), 2);
+    assert_eq!(p.len(), 0);
+    let sk = &p.sinks;
+    assert_eq!(sk.mass[0], 20.0);
+    assert_eq!(sk.position(0), [3.0; 3]);
+    let v = sk.velocity(0);
+    let a = [sk.acc[0][0], sk.acc[1][0], sk.acc[2][0]];
+    for d in 0..3 {
+        let want = [20.0, 20.0, -30.0][d];
+        assert!((v[d] - want).abs() <= f64::EPSILON * 30.0, "v = {v:?}");
+        assert!((a[d] - 30.0).abs() <= f64::EPSILON * 30.0, "a = {a:?}");
+    }
+    let (mom1, ang1) = (total_momentum(&p), total_angular_momentum(&p));
+    for d in 0..3 {
+        assert!((mom1[d] - mom0[d]).abs() <= 2.0 * f64::EPSILON * 1200.0);
+        assert!(
+            (ang1[d] - ang0[d]).abs() <= 1e-14 * 1e4,
+            "{ang0:?} {ang1:?}"
+        );
+    }
+    assert_eq!(events[0].sink_id, 7);
+    assert_eq!(events[1].dv, [160.0, 160.0, 10.0]);
+}
+
+/// S2: a cold uniform sphere (r = 0.2, M = 1, cubic lattice Δx = 0.05), densities and
+/// accelerations evaluated with self-gravity.
+fn cold_sphere(r_acc: f64) -> Simulation {
+    let mut p = Particles::default();
+    let dx = 0.05;
+    fill_lattice(&mut p, Lattice::Cubic, [-0.2; 3], [0.2; 3], dx, 1.0, |_| {
+        ([0.0; 3], 0.0)
+    });
+    let keep: Vec<bool> = (0..p.len())
+        .map(|i| (0..3).map(|d| p.pos[d][i].powi(2)).sum::<f64>() < 0.04)
+        .collect();
+    p.retain(&keep);
+    let m = 1.0 / p.len() as f64;
+    p.mass.fill(m);
+    let mut params = gravity_params(
+        "gravity-sphere",
+        lodestar::params::EosKind::Isothermal,
+        1.0,
+        1.0,
+    );
+    params.viscosity.alpha = 0.0;
+    params.viscosity.switch = false;
+    params.sinks = Some(SinkParams {
+        create: true,
+        rho_crit: 1.0,
+        r_acc,
+        r_crit: r_acc,
+        h_soft: 0.0,
+        tol: 1e-9,
+    });
+    let mut sim = Simulation::new(p, params, IntegratorState::START);
+    sim.evaluate().unwrap();
+    sim
+}
+
+fn refusal(sim: &Simulation) -> Option<Refusal> {
+    let sp = sim.params.sinks.unwrap();
+    creation_candidate(&sim.parts, &sim.params, &sp, &|_| true)
+        .err()
+        .map(|(r, _)| r)
+}
+
+#[test]
+fn s2_one_sink_forms_in_a_cold_sphere_conserving_mass_and_momenta() {
+    let mut sim = cold_sphere(0.15);
+    let p = &sim.parts;
+    let densest = (0..p.len())
+        .max_by(|&a, &b| p.rho[a].total_cmp(&p.rho[b]))
+        .unwrap();
+    let sp = sim.params.sinks.unwrap();
+    let (cand, clump, e) = creation_candidate(p, &sim.params, &sp, &|_| true).unwrap();
+    // the lattice is symmetric: several particles share the highest density to round-off
+    assert!((p.rho[cand] - p.rho[densest]).abs() <= f64::EPSILON * p.rho[densest]);
+    println!("clump of {}: {e:?}", clump.len());
+    let m_clump: f64 = clump.iter().map(|&i| p.mass[i]).sum();
+    let (n0, m0) = (p.len(), p.mass.iter().sum::<f64>());
+    let (mom0, ang0) = (total_momentum(p), total_angular_momentum(p));
+    try_create(&mut sim.parts, &sim.params, 0.0).unwrap();
+    let p = &sim.parts;
+    assert_eq!(p.sinks.len(), 1);
+    assert_eq!(p.len(), n0 - clump.len());
+    assert_eq!(p.sinks.mass[0], m_clump);
+    assert!((p.mass.iter().sum::<f64>() + p.sinks.mass[0] - m0).abs() < 1e-15);
+    let (mom1, ang1) = (total_momentum(p), total_angular_momentum(p));
+    for d in 0..3 {
+        assert!((mom1[d] - mom0[d]).abs() <= f64::EPSILON);
+        assert!((ang1[d] - ang0[d]).abs() <= 1e-10);
+    }
+}
+
+#[test]
+fn s2_each_creation_test_refuses_when_its_condition_fails() {
+    // h ≥ r_acc/2: h = 1.2 Δx = 0.06
+    assert_eq!(
+        refusal(&cold_sphere(0.1)),
+        Some(Refusal::SmoothingLengthTooLarge)
+    );
+    // every dense particle within r_crit of an existing sink
+    let mut sim = cold_sphere(0.15);
+    sim.parts
+        .sinks
+        .push(0, 1e-6, [0.0; 3], [0.0; 3], 0.15, 0.0, 0.0);
+    sim.params.sinks.as_mut().unwrap().r_crit = 1.0;
+    assert_eq!(refusal(&sim), Some(Refusal::NoCandidate));
+    // below the density threshold
+    let mut sim = cold_sphere(0.15);
+    sim.params.sinks.as_mut().unwrap().rho_crit = 1e3;
+    assert_eq!(refusal(&sim), Some(Refusal::NoCandidate));
+    // expanding: v = Δr, evaluated (∇·v = 3 > 0)
+    let mut sim = cold_sphere(0.15);
+    for i in 0..sim.parts.len() {
+        for d in 0..3 {
+            sim.parts.vel[d][i] = sim.parts.pos[d][i];
+        }
+    }
+    sim.evaluate().unwrap();
+    assert_eq!(refusal(&sim), Some(Refusal::Expanding));
+    // ∇·a > 0: accelerations pointing away from the centre
+    let mut sim = cold_sphere(0.15);
+    for i in 0..sim.parts.len() {
+        for d in 0..3 {
+            sim.parts.acc[d][i] = sim.parts.pos[d][i];
+        }
+    }
+    assert_eq!(refusal(&sim), Some(Refusal::AccelerationDiverging));
+    // hot: E_th = Σ m (3/2) c_s² against |E_grav| ~ 1 (u changes nothing else of the test)
+    let mut sim = cold_sphere(0.15);
+    sim.parts.u.fill(10.0);
+    assert_eq!(refusal(&sim), Some(Refusal::TooHot));
+    // fast solid-body spin about z, evaluated (∇·v = 0)
+    let mut sim = cold_sphere(0.15);
+    for i in 0..sim.parts.len() {
+        let (x, y) = (sim.parts.pos[0][i], sim.parts.pos[1][i]);
+        sim.parts.vel[0][i] = -50.0 * y;
+        sim.parts.vel[1][i] = 50.0 * x;
+    }
+    sim.evaluate().unwrap();
+    assert_eq!(refusal(&sim), Some(Refusal::TooMuchRotation));
+    // unbound: a radial outflow fast enough, set after the evaluation so that only the energy
+    // test sees it (∇·v stays that of the cold sphere; radial motion has no E_rot)
+    let mut sim = cold_sphere(0.15);
+    for i in 0..sim.parts.len() {
+        for d in 0..3 {
+            sim.parts.vel[d][i] = 30.0 * sim.parts.pos[d][i];
+        }
+    }
+    assert_eq!(refusal(&sim), Some(Refusal::Unbound));
+}
+
+/// S3: the free-fall sphere with ρ_crit = 10⁴ ρ0 forms its sink at t/t_ff ∈ [0.99, 1.005]
+/// (a uniform sphere reaches 10⁴ ρ0 at 0.9957 t_ff) and then conserves mass to 1e-12. 1000
+/// particles keep it to 40 s with global steps; 4000 give 1.0015 t_ff, 1000 give 1.0027.
+#[test]
+fn s3_sink_forms_in_a_collapsing_sphere_at_the_analytic_time() {
+    let (mut p, params) = freefall(1000, Lattice::Cubic, Some(1e4), 1.0, 1.0).unwrap();
+    p.alpha.fill(params.viscosity.alpha);
+    let mut sim = Simulation::new(p, params, IntegratorState::START);
+    sim.density().unwrap();
+    let rho0 = sim.parts.rho.iter().cloned().fold(0.0, f64::max);
+    let t_ff = (3.0 * std::f64::consts::PI / (32.0 * rho0)).sqrt();
+    let m0: f64 = sim.parts.mass.iter().sum();
+    while sim.parts.sinks.is_empty() && sim.state.time < 1.02 * t_ff {
+        let target = sim.state.time + 0.01 * t_ff;
+        sim.advance_to(target).unwrap();
+    }
+    let t_form = sim.parts.sinks.t_form.first().copied().unwrap_or(f64::NAN);
+    println!(
+        "sink formed at t/t_ff = {:.4} after {} steps",
+        t_form / t_ff,
+        sim.state.step
+    );
+    assert!(
+        (0.99..=1.005).contains(&(t_form / t_ff)),
+        "t_form/t_ff = {}",
+        t_form / t_ff
+    );
+    sim.advance_to(1.05 * t_ff).unwrap();
+    let p = &sim.parts;
+    let m1: f64 = p.mass.iter().sum::<f64>() + p.sinks.mass.iter().sum::<f64>();
+    println!(
+        "at 1.05 t_ff: {} sinks, M_sink = {:.4}, mass error {:.2e}",
+        p.sinks.len(),
+        p.sinks.mass[0],
+        (m1 - m0).abs()
+    );
+    assert!((m1 - m0).abs() < 1e-12);
+}
