@@ -107,3 +107,44 @@ fn h4_pressure_free_collapse_follows_the_exact_solution() {
         }
     }
 }
+
+/// H3: the Evrard collapse conserves total energy to 1% up to t = 3, starting from the exact
+/// initial energies (W0 = −2/3 to the softening, U0 = 0.05); kinetic energy peaks near
+/// t ≈ 0.9 and thermal energy near t ≈ 1.1 (Evrard 1988).
+#[test]
+fn h3_evrard_collapse_conserves_energy() {
+    use lodestar::diagnostics::totals;
+    use lodestar::setup::gravity::evrard;
+    let (mut p, params) = evrard(3000, Lattice::Cubic, 3.0, 0.1).unwrap();
+    p.alpha.fill(params.viscosity.alpha);
+    let mut sim = Simulation::new(p, params, IntegratorState::START);
+    sim.evaluate().unwrap();
+    let t0 = totals(&sim.parts, &sim.params);
+    println!(
+        "t 0: ekin {:.4} etherm {:.4} epot {:.4} etot {:.4}",
+        t0.ekin, t0.etherm, t0.epot, t0.etot
+    );
+    assert!((t0.etherm - 0.05).abs() < 1e-12);
+    assert!((t0.epot + 2.0 / 3.0).abs() < 0.03, "W0 = {}", t0.epot);
+    let (mut peak_kin, mut peak_th) = ((0.0, 0.0), (0.0, 0.0));
+    let mut worst: f64 = 0.0;
+    for k in 1..=30 {
+        sim.advance_to(0.1 * k as f64).unwrap();
+        let t = totals(&sim.parts, &sim.params);
+        let drift = (t.etot - t0.etot) / t0.etot.abs();
+        worst = worst.max(drift.abs());
+        if t.ekin > peak_kin.1 {
+            peak_kin = (sim.state.time, t.ekin);
+        }
+        if t.etherm > peak_th.1 {
+            peak_th = (sim.state.time, t.etherm);
+        }
+        println!(
+            "t {:.1}: ekin {:.4} etherm {:.4} epot {:.4} etot {:.5} drift {drift:+.2e} steps {}",
+            sim.state.time, t.ekin, t.etherm, t.epot, t.etot, sim.state.step
+        );
+    }
+    println!("peaks: kinetic {peak_kin:?}, thermal {peak_th:?}; worst drift {worst:.2e}");
+    assert!(worst < 0.01, "energy drift {worst:.3e}");
+    assert!((0.7..=1.1).contains(&peak_kin.0) && (0.9..=1.3).contains(&peak_th.0));
+}
