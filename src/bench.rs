@@ -11,12 +11,13 @@ use std::time::Instant;
 pub struct PathTiming {
     pub density_s: f64,
     pub force_s: f64,
+    pub gravity_s: f64,
     pub pairs: u64,
 }
 
 impl PathTiming {
     pub fn total(&self) -> f64 {
-        self.density_s + self.force_s
+        self.density_s + self.force_s + self.gravity_s
     }
 }
 
@@ -39,10 +40,20 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Times `repeats` density + force evaluations per kernel path (medians); `mhd` adds the
-/// field (the density time then includes the field pass).
-pub fn run(n: usize, mhd: bool, repeats: usize, with_scalar: bool) -> Result<BenchReport> {
+/// field (the density time then includes the field pass), `gravity` self-gravity (minimum
+/// image in the periodic box).
+pub fn run(
+    n: usize,
+    mhd: bool,
+    gravity: bool,
+    repeats: usize,
+    with_scalar: bool,
+) -> Result<BenchReport> {
     let nx = (n as f64).cbrt().round().max(8.0) as usize;
-    let (parts, params) = setup::lattice(nx, mhd, 1.0, 1.0)?;
+    let (parts, mut params) = setup::lattice(nx, mhd, 1.0, 1.0)?;
+    if gravity {
+        params.gravity = Some(crate::params::GravityParams::default());
+    }
     let mut sim = Simulation::new(parts, params, IntegratorState::START);
     let t0 = Instant::now();
     sim.reorder();
@@ -53,18 +64,20 @@ pub fn run(n: usize, mhd: bool, repeats: usize, with_scalar: bool) -> Result<Ben
     sim.evaluate()?; // converge h once, as in a running simulation
     let mut time_path = |path: KernelPath| -> Result<PathTiming> {
         sim.kernels = path;
-        let (mut dens, mut force) = (Vec::new(), Vec::new());
+        let (mut dens, mut force, mut grav) = (Vec::new(), Vec::new(), Vec::new());
         let mut pairs = 0;
         for _ in 0..repeats.max(1) {
             let before = sim.counters;
             sim.evaluate()?;
             dens.push(sim.counters.density_seconds - before.density_seconds);
             force.push(sim.counters.force_seconds - before.force_seconds);
+            grav.push(sim.counters.gravity_seconds - before.gravity_seconds);
             pairs = sim.counters.pairs - before.pairs;
         }
         Ok(PathTiming {
             density_s: median(dens),
             force_s: median(force),
+            gravity_s: median(grav),
             pairs,
         })
     };
@@ -75,7 +88,12 @@ pub fn run(n: usize, mhd: bool, repeats: usize, with_scalar: bool) -> Result<Ben
         None
     };
     Ok(BenchReport {
-        physics: if mhd { "mhd" } else { "hydro" },
+        physics: match (mhd, gravity) {
+            (false, false) => "hydro",
+            (true, false) => "mhd",
+            (false, true) => "hydro+gravity",
+            (true, true) => "mhd+gravity",
+        },
         n: sim.parts.len(),
         threads: rayon::current_num_threads(),
         repeats,
@@ -113,9 +131,10 @@ impl BenchReport {
         );
         let line = |name: &str, t: &PathTiming| {
             format!(
-                "  {name:6}: density {:.4} s, force {:.4} s -> {:.3e} particle-updates/s ({:.3e} per CPU-s), {:.3e} pairs/s\n",
+                "  {name:6}: density {:.4} s, force {:.4} s, gravity {:.4} s -> {:.3e} particle-updates/s ({:.3e} per CPU-s), {:.3e} pairs/s\n",
                 t.density_s,
                 t.force_s,
+                t.gravity_s,
                 rate(t),
                 rate(t) / self.threads as f64,
                 t.pairs as f64 / t.force_s
@@ -141,8 +160,8 @@ impl BenchReport {
             self.simd.pairs as f64 / self.simd.force_s
         );
         s += &format!(
-            "density_s: {:.6e}\nforce_s: {:.6e}\ntree_s: {:.6e}\n",
-            self.simd.density_s, self.simd.force_s, self.tree_s
+            "density_s: {:.6e}\nforce_s: {:.6e}\ngravity_s: {:.6e}\ntree_s: {:.6e}\n",
+            self.simd.density_s, self.simd.force_s, self.simd.gravity_s, self.tree_s
         );
         if let Some(sc) = &self.scalar {
             s += &format!("scalar_updates_per_s: {:.6e}\n", self.n as f64 / sc.total());
@@ -154,4 +173,82 @@ impl BenchReport {
         );
         s
     }
+}
+
+/// Cost of the gravity tree walk at one N, and of direct summation for comparison.
+#[derive(Clone, Debug)]
+pub struct GravityTiming {
+    pub n: usize,
+    /// median wall time of one tree-gravity pass
+    pub tree_s: f64,
+    /// direct summation for all N, extrapolated from `sampled` targets
+    pub direct_s: f64,
+    pub sampled: usize,
+}
+
+/// Times the gravity pass on random uniform spheres of each size in `ns` (medians of
+/// `repeats`), and direct summation on a sample of targets scaled to all N.
+pub fn gravity(ns: &[usize], repeats: usize) -> Result<Vec<GravityTiming>> {
+    use crate::gravity::{compute_gravity, direct_sum};
+    use crate::params::GravityParams;
+    use lodestar_kernels::Simd;
+    let mut out = Vec::new();
+    for &n in ns {
+        let mut sim = crate::validate::gravity::g1_sphere(n, 1e-4)?;
+        let tree = sim.tree().clone();
+        let prm = GravityParams::default();
+        let domain = sim.params.domain;
+        let mut times = Vec::new();
+        for _ in 0..repeats.max(1) {
+            let t0 = Instant::now();
+            compute_gravity::<Simd>(&mut sim.parts, &tree, &domain, &prm);
+            times.push(t0.elapsed().as_secs_f64());
+        }
+        let sampled = n.min(2000);
+        let targets: Vec<usize> = (0..n).step_by(n / sampled).take(sampled).collect();
+        let t0 = Instant::now();
+        direct_sum(&sim.parts, &domain, &prm, &targets);
+        let direct_s = t0.elapsed().as_secs_f64() * n as f64 / targets.len() as f64;
+        out.push(GravityTiming {
+            n,
+            tree_s: median(times),
+            direct_s,
+            sampled: targets.len(),
+        });
+    }
+    Ok(out)
+}
+
+/// The gravity scaling table, then `key: value` lines.
+pub fn render_gravity(rows: &[GravityTiming]) -> String {
+    let threads = rayon::current_num_threads();
+    let mut s = format!(
+        "tree gravity (θ = 0.5, octupole, random uniform sphere): {threads} threads, {}\n",
+        cpu_model()
+    );
+    s += "         N    tree [s]   µs/particle   / log2 N   direct [s] (extrapolated)   speed-up\n";
+    for r in rows {
+        let per = 1e6 * r.tree_s / r.n as f64;
+        s += &format!(
+            "{:>10} {:>11.4} {:>13.3} {:>10.4} {:>12.3} ({} targets) {:>10.1}\n",
+            r.n,
+            r.tree_s,
+            per,
+            per / (r.n as f64).log2(),
+            r.direct_s,
+            r.sampled,
+            r.direct_s / r.tree_s
+        );
+    }
+    for r in rows {
+        s += &format!(
+            "gravity_us_per_particle_{}: {:.6e}\ngravity_speedup_{}: {:.6e}\n",
+            r.n,
+            1e6 * r.tree_s / r.n as f64,
+            r.n,
+            r.direct_s / r.tree_s
+        );
+    }
+    s += &format!("threads: {threads}\n");
+    s
 }

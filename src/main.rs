@@ -5,6 +5,7 @@ use lodestar::error::{Error, Result};
 use lodestar::params::{Formalism, RunParams};
 use lodestar::particles::Particles;
 use lodestar::plot::ProfileQuantity;
+use lodestar::setup::gravity as sg;
 use lodestar::setup::mhd;
 use lodestar::{bench, setup, simulation, snapshot};
 use std::path::PathBuf;
@@ -54,10 +55,11 @@ enum Command {
         output: PathBuf,
     },
     /// Run a validation suite at full resolution and print each figure beside its target
-    /// (`mhd`: tests.md M1, M3, M4, M5, M7; takes a few hours on 2 cores, `--quick` ~1/10)
+    /// (`mhd`: tests.md M1, M3, M4, M5, M7, a few hours on 2 cores, `--quick` ~1/10;
+    /// `gravity`: G1, H4, H3, S3, about 20 minutes, `--quick` a tenth of the particles)
     Validate {
         /// which suite
-        #[arg(value_parser = ["mhd"])]
+        #[arg(value_parser = ["mhd", "gravity"])]
         suite: String,
         /// folder for the runs
         #[arg(long, default_value = "runs/validate")]
@@ -70,7 +72,9 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
-    /// Throughput of the density and force passes (SIMD and scalar kernels, same run)
+    /// Throughput of the density, force and gravity passes (SIMD and scalar kernels, same
+    /// run); `--physics gravity` times the tree walk at N = 10⁴, 10⁵, 10⁶ (up to --n)
+    /// against direct summation
     Bench {
         #[arg(long, default_value = "lattice")]
         problem: String,
@@ -151,6 +155,93 @@ enum Problem {
         /// the blob at rest instead of moving with v = (1, 1)
         #[arg(long = "static")]
         at_rest: bool,
+    },
+    /// Random uniform sphere, R = M = G = 1, cold (tests.md G1)
+    GravitySphere {
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "1000", value_parser = parse_count)]
+        n: usize,
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        #[arg(long, default_value_t = 1.0)]
+        t_end: f64,
+        #[arg(long, default_value_t = 0.1)]
+        dt_out: f64,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Pressure-free collapse of a uniform sphere, R = M = G = 1, t_ff = 1.1107 (tests.md
+    /// H4); with --rho-crit a sink forms at that density (S3)
+    Freefall {
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "10000", value_parser = parse_count)]
+        n: usize,
+        #[arg(long, value_enum, default_value = "cubic")]
+        lattice: setup::Lattice,
+        /// sink creation density in units of the initial density (S3: 1e4)
+        #[arg(long)]
+        rho_crit: Option<f64>,
+        #[arg(long, default_value_t = 1.0)]
+        t_end: f64,
+        #[arg(long, default_value_t = 0.1)]
+        dt_out: f64,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Evrard (1988) adiabatic collapse, ρ ∝ 1/r, u = 0.05 (tests.md H3)
+    Evrard {
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "10000", value_parser = parse_count)]
+        n: usize,
+        #[arg(long, value_enum, default_value = "cubic")]
+        lattice: setup::Lattice,
+        #[arg(long, default_value_t = 3.0)]
+        t_end: f64,
+        #[arg(long, default_value_t = 0.1)]
+        dt_out: f64,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Boss–Bodenheimer rotating isothermal cloud with an m = 2 perturbation (tests.md H5;
+    /// times in units of t_ff)
+    BossBodenheimer {
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "10000", value_parser = parse_count)]
+        n: usize,
+        #[arg(long, value_enum, default_value = "cubic")]
+        lattice: setup::Lattice,
+        /// amplitude A of ρ ∝ 1 + A cos 2φ
+        #[arg(long, default_value_t = 0.1)]
+        amplitude: f64,
+        /// end time [t_ff]
+        #[arg(long, default_value_t = 1.3)]
+        t_end: f64,
+        /// snapshot interval [t_ff]
+        #[arg(long, default_value_t = 0.1)]
+        dt_out: f64,
+        #[arg(long)]
+        force: bool,
+    },
+    /// A sink at the centre of a cold sphere that falls onto it (accretion in a run)
+    SinkAccretion {
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "4000", value_parser = parse_count)]
+        n: usize,
+        #[arg(long, default_value_t = 1.0)]
+        sink_mass: f64,
+        #[arg(long, default_value_t = 0.1)]
+        r_acc: f64,
+        #[arg(long, default_value_t = 1.0)]
+        t_end: f64,
+        #[arg(long, default_value_t = 0.1)]
+        dt_out: f64,
+        #[arg(long)]
+        force: bool,
     },
     /// Uniform periodic lattice with a smooth velocity field (benchmarks)
     Lattice {
@@ -268,6 +359,61 @@ fn execute(cli: Cli) -> Result<()> {
                     dt_out,
                     force,
                 } => (out, force, setup::lattice(nx, mhd, t_end, dt_out)?),
+                Problem::GravitySphere {
+                    out,
+                    n,
+                    seed,
+                    t_end,
+                    dt_out,
+                    force,
+                } => (out, force, sg::gravity_sphere(n, seed, t_end, dt_out)?),
+                Problem::Freefall {
+                    out,
+                    n,
+                    lattice,
+                    rho_crit,
+                    t_end,
+                    dt_out,
+                    force,
+                } => (
+                    out,
+                    force,
+                    sg::freefall(n, lattice, rho_crit, t_end, dt_out)?,
+                ),
+                Problem::Evrard {
+                    out,
+                    n,
+                    lattice,
+                    t_end,
+                    dt_out,
+                    force,
+                } => (out, force, sg::evrard(n, lattice, t_end, dt_out)?),
+                Problem::BossBodenheimer {
+                    out,
+                    n,
+                    lattice,
+                    amplitude,
+                    t_end,
+                    dt_out,
+                    force,
+                } => (
+                    out,
+                    force,
+                    sg::boss_bodenheimer(n, lattice, amplitude, t_end, dt_out)?,
+                ),
+                Problem::SinkAccretion {
+                    out,
+                    n,
+                    sink_mass,
+                    r_acc,
+                    t_end,
+                    dt_out,
+                    force,
+                } => (
+                    out,
+                    force,
+                    sg::sink_accretion(n, sink_mass, r_acc, t_end, dt_out)?,
+                ),
                 Problem::Briowu(a) => mhd_setup(a, 256, 0.1, CP, mhd::briowu)?,
                 Problem::RyuJones2a(a) => mhd_setup(a, 256, 0.2, CP, mhd::ryu_jones_2a)?,
                 Problem::Alfven(a) => mhd_setup(a, 32, 1.0, CUBIC, mhd::alfven)?,
@@ -301,7 +447,7 @@ fn execute(cli: Cli) -> Result<()> {
             if !quiet {
                 let c = s.counters;
                 println!(
-                    "done: t = {:.6e} after {} steps, {} snapshots, {:.1} s wall; {:.3e} particle-updates/s (density {:.1} s, force {:.1} s, tree {:.1} s)",
+                    "done: t = {:.6e} after {} steps, {} snapshots, {:.1} s wall; {:.3e} particle-updates/s (density {:.1} s, force {:.1} s, gravity {:.1} s, tree {:.1} s)",
                     s.time,
                     s.steps,
                     s.snapshots.len(),
@@ -309,6 +455,7 @@ fn execute(cli: Cli) -> Result<()> {
                     c.particle_updates as f64 / s.wall_seconds,
                     c.density_seconds,
                     c.force_seconds,
+                    c.gravity_seconds,
                     c.tree_seconds
                 );
             }
@@ -330,9 +477,17 @@ fn execute(cli: Cli) -> Result<()> {
             );
             println!("eos        {:?}, gamma {}", snap.eos.kind, snap.eos.gamma);
             println!(
-                "energies   ekin {:.9e}  etherm {:.9e}  emag {:.9e}  epsi {:.9e}  etot {:.9e}",
-                t.ekin, t.etherm, t.emag, t.epsi, t.etot
+                "energies   ekin {:.9e}  etherm {:.9e}  emag {:.9e}  epot {:.9e}  epsi {:.9e}  etot {:.9e}",
+                t.ekin, t.etherm, t.emag, t.epot, t.epsi, t.etot
             );
+            let sk = &snap.parts.sinks;
+            for s in 0..sk.len() {
+                let x = sk.position(s);
+                println!(
+                    "sink {:<5} m {:.6e}  r_acc {:.4e}  at ({:.4e}, {:.4e}, {:.4e})  accreted {:.6e}  formed t = {:.6e}",
+                    sk.id[s], sk.mass[s], sk.r_acc[s], x[0], x[1], x[2], sk.m_accreted[s], sk.t_form[s]
+                );
+            }
             if let Some(m) = &snap.params.mhd {
                 println!(
                     "mhd        {} formalism; h|div B|/|B| mean {:.3e}, max {:.3e}",
@@ -357,14 +512,17 @@ fn execute(cli: Cli) -> Result<()> {
             println!("{}", output.display());
         }
         Command::Validate {
-            suite: _,
+            suite,
             out,
             quick,
             formalism,
             threads: t,
         } => {
             threads(t)?;
-            let report = lodestar::validate::mhd(&out, quick, formalism)?;
+            let report = match suite.as_str() {
+                "gravity" => lodestar::validate::gravity::gravity(quick)?,
+                _ => lodestar::validate::mhd(&out, quick, formalism)?,
+            };
             let missed = report.checks.iter().filter(|c| !c.pass).count();
             println!(
                 "{} of {} figures within their targets",
@@ -391,18 +549,29 @@ fn execute(cli: Cli) -> Result<()> {
                     format!("unknown benchmark problem `{problem}` (available: lattice)"),
                 ));
             }
-            let mhd = match physics.as_str() {
-                "hydro" => false,
-                "mhd" => true,
+            let (mhd, gravity) = match physics.as_str() {
+                "hydro" => (false, false),
+                "mhd" => (true, false),
+                "hydro+gravity" => (false, true),
+                "mhd+gravity" => (true, true),
+                "gravity" => {
+                    threads(t)?;
+                    let sizes: Vec<usize> = [10_000, 100_000, 1_000_000]
+                        .into_iter()
+                        .filter(|&s| s <= n.max(10_000))
+                        .collect();
+                    print!("{}", bench::render_gravity(&bench::gravity(&sizes, repeats)?));
+                    return Ok(());
+                }
                 other => {
                     return Err(Error::param(
                         "--physics",
-                        format!("`{other}` is not built yet (available: hydro, mhd)"),
+                        format!("unknown `{other}` (available: hydro, mhd, hydro+gravity, mhd+gravity, gravity)"),
                     ))
                 }
             };
             threads(t)?;
-            let report = bench::run(n, mhd, repeats, !no_scalar)?;
+            let report = bench::run(n, mhd, gravity, repeats, !no_scalar)?;
             print!("{}", report.render());
         }
     }

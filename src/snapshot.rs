@@ -187,6 +187,8 @@ fn write_file(
     array(&g, "u", &reordered(&p.u, &order))?;
     array(&g, "alpha", &reordered(&p.alpha, &order))?;
     array(&g, "dt", &reordered(&p.dt, &order))?;
+    // gravitational potential (Phantom's `poten` holds m Φ; this is Φ per unit mass)
+    array(&g, "phi", &reordered(&p.gpot, &order))?;
     let ig = file.create_group("integrator")?;
     scalar(&ig, "step", state.step as i64)?;
     scalar(&ig, "dt_next", state.dt_next)?;
@@ -229,6 +231,7 @@ fn write_file(
         array(&sg, "maccreted", &sk.m_accreted)?;
         vectors(&sg, "spinxyz", &sk.spin, &all)?;
         array(&sg, "tlast", &sk.t_form)?;
+        array(&sg, "phi", &sk.gpot)?;
         let ids: Vec<i64> = sk.id.iter().map(|&i| i as i64).collect();
         array(&sg, "iorig", &ids)?;
     }
@@ -328,7 +331,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         dt: read_vec(&pg, "particles", "dt", 1)?,
         // recomputed by every evaluation
         zeta: vec![0.0; n],
-        gpot: vec![0.0; n],
+        gpot: read_vec(&pg, "particles", "phi", 1)?,
         ..Default::default()
     };
     if ig.link_exists("b_over_rho") {
@@ -361,7 +364,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         sk.m_accreted = vec1("maccreted")?;
         sk.spin = vec3("spinxyz")?;
         sk.t_form = vec1("tlast")?;
-        sk.gpot = vec![0.0; ns];
+        sk.gpot = vec1("phi")?;
         let values = sk.pos.iter().chain(&sk.vel).chain(&sk.acc).chain(&sk.spin);
         let finite = values
             .chain([&sk.mass, &sk.r_acc, &sk.h_soft, &sk.m_accreted, &sk.t_form])

@@ -4,11 +4,12 @@
 
 use lodestar::params::SinkParams;
 use lodestar::particles::Particles;
-use lodestar::setup::gravity::{freefall, gravity_params};
+use lodestar::setup::gravity::gravity_params;
 use lodestar::setup::{fill_lattice, Lattice};
 use lodestar::simulation::Simulation;
 use lodestar::sinks::{accrete, creation_candidate, cross, try_create, Refusal};
 use lodestar::snapshot::IntegratorState;
+use lodestar::validate::gravity::sink_formation;
 
 fn total_momentum(p: &Particles) -> [f64; 3] {
     let mut m = [0.0; 3];
@@ -213,36 +214,8 @@ fn s2_each_creation_test_refuses_when_its_condition_fails() {
 /// particles keep it to 40 s with global steps; 4000 give 1.0015 t_ff, 1000 give 1.0027.
 #[test]
 fn s3_sink_forms_in_a_collapsing_sphere_at_the_analytic_time() {
-    let (mut p, params) = freefall(1000, Lattice::Cubic, Some(1e4), 1.0, 1.0).unwrap();
-    p.alpha.fill(params.viscosity.alpha);
-    let mut sim = Simulation::new(p, params, IntegratorState::START);
-    sim.density().unwrap();
-    let rho0 = sim.parts.rho.iter().cloned().fold(0.0, f64::max);
-    let t_ff = (3.0 * std::f64::consts::PI / (32.0 * rho0)).sqrt();
-    let m0: f64 = sim.parts.mass.iter().sum();
-    while sim.parts.sinks.is_empty() && sim.state.time < 1.02 * t_ff {
-        let target = sim.state.time + 0.01 * t_ff;
-        sim.advance_to(target).unwrap();
-    }
-    let t_form = sim.parts.sinks.t_form.first().copied().unwrap_or(f64::NAN);
-    println!(
-        "sink formed at t/t_ff = {:.4} after {} steps",
-        t_form / t_ff,
-        sim.state.step
-    );
-    assert!(
-        (0.99..=1.005).contains(&(t_form / t_ff)),
-        "t_form/t_ff = {}",
-        t_form / t_ff
-    );
-    sim.advance_to(1.05 * t_ff).unwrap();
-    let p = &sim.parts;
-    let m1: f64 = p.mass.iter().sum::<f64>() + p.sinks.mass.iter().sum::<f64>();
-    println!(
-        "at 1.05 t_ff: {} sinks, M_sink = {:.4}, mass error {:.2e}",
-        p.sinks.len(),
-        p.sinks.mass[0],
-        (m1 - m0).abs()
-    );
-    assert!((m1 - m0).abs() < 1e-12);
+    let (t_form, dm) = sink_formation(1000).unwrap();
+    println!("sink formed at t/t_ff = {t_form:.4}; mass error at 1.05 t_ff {dm:.2e}");
+    assert!((0.99..=1.005).contains(&t_form), "t_form/t_ff = {t_form}");
+    assert!(dm < 1e-12);
 }

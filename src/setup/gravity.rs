@@ -195,3 +195,90 @@ pub fn evrard(
     params.conductivity.alpha_u = 1.0;
     Ok((p, params))
 }
+
+/// Boss & Bodenheimer (1979) test (tests.md H5): 1 M_⊙ in R = 5e16 cm with ρ = ρ0[1 + A cos 2φ],
+/// solid-body rotation Ω = 7.2e-13 rad/s, isothermal c_s = 1.66e4 cm/s; code units
+/// udist = 1e16 cm, umass = 1 M_⊙ (sphNG `bossbod10k`). The m = 2 perturbation moves each
+/// particle in azimuth, φ ↦ φ − (A/2) sin 2φ, which gives the density 1 + A cos 2φ to first
+/// order. `t_end` and `dt_out` are in units of t_ff.
+pub fn boss_bodenheimer(
+    n: usize,
+    lattice: Lattice,
+    amplitude: f64,
+    t_end: f64,
+    dt_out: f64,
+) -> Result<(Particles, RunParams)> {
+    use crate::units::SOLAR_MASS_G;
+    if !(0.0..0.5).contains(&amplitude) {
+        return Err(Error::param(
+            "--amplitude",
+            format!("must lie in [0, 0.5), got {amplitude}"),
+        ));
+    }
+    let units = Units {
+        udist: 1e16,
+        umass: SOLAR_MASS_G,
+    };
+    let radius = 5.0;
+    let omega = 7.2e-13 * units.utime();
+    let c_s = 1.66e4 / units.uvel();
+    let mut p = lattice_sphere(n, lattice, 1.5 * c_s * c_s, |r| r)?;
+    for i in 0..p.len() {
+        let (x, y) = (p.pos[0][i], p.pos[1][i]);
+        let (r_cyl, phi) = (x.hypot(y), y.atan2(x));
+        let phi = phi - 0.5 * amplitude * (2.0 * phi).sin();
+        let (x, y) = (r_cyl * radius * phi.cos(), r_cyl * radius * phi.sin());
+        p.pos[0][i] = x;
+        p.pos[1][i] = y;
+        p.pos[2][i] *= radius;
+        p.h[i] *= radius;
+        p.vel[0][i] = -omega * y;
+        p.vel[1][i] = omega * x;
+    }
+    let rho0 = 1.0 / (4.0 / 3.0 * std::f64::consts::PI * radius.powi(3));
+    let t_ff = (3.0 * std::f64::consts::PI / (32.0 * rho0)).sqrt();
+    let mut params = gravity_params(
+        "boss-bodenheimer",
+        EosKind::Isothermal,
+        t_end * t_ff,
+        dt_out * t_ff,
+    );
+    params.units = units;
+    params.domain = open_domain(radius);
+    Ok((p, params))
+}
+
+/// A sink of mass `sink_mass` and accretion radius `r_acc` at the centre of a cold uniform
+/// sphere (R = M = 1) that falls onto it: a run that exercises accretion (tests.md S1 checks
+/// the bookkeeping of one accretion event exactly).
+pub fn sink_accretion(
+    n: usize,
+    sink_mass: f64,
+    r_acc: f64,
+    t_end: f64,
+    dt_out: f64,
+) -> Result<(Particles, RunParams)> {
+    if !(sink_mass > 0.0 && r_acc > 0.0 && r_acc < 1.0) {
+        return Err(Error::param(
+            "--sink-mass/--r-acc",
+            "need a positive sink mass and 0 < r_acc < 1",
+        ));
+    }
+    let mut p = lattice_sphere(n, Lattice::Cubic, 1.5e-8, |r| r)?;
+    let keep: Vec<bool> = (0..p.len())
+        .map(|i| (0..3).map(|d| p.pos[d][i].powi(2)).sum::<f64>() >= r_acc * r_acc)
+        .collect();
+    p.retain(&keep);
+    p.sinks
+        .push(0, sink_mass, [0.0; 3], [0.0; 3], r_acc, 0.0, 0.0);
+    let mut params = gravity_params("sink-accretion", EosKind::Isothermal, t_end, dt_out);
+    params.sinks = Some(SinkParams {
+        create: false,
+        rho_crit: 1e30,
+        r_acc,
+        r_crit: r_acc,
+        h_soft: 0.0,
+        tol: 1e-9,
+    });
+    Ok((p, params))
+}

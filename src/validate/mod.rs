@@ -1,4 +1,4 @@
-//! `lodestar validate mhd`: the MHD test problems of tests.md §2 at their full resolutions,
+//! `lodestar validate mhd | gravity`: the MHD test problems of tests.md §2 at their full resolutions,
 //! each figure printed beside its target, and the measurements the CI tests use at reduced
 //! resolution.
 
@@ -12,6 +12,8 @@ use crate::simulation;
 use crate::snapshot;
 use crate::tree::wrap;
 use std::path::Path;
+
+pub mod gravity;
 
 /// One measured figure against its target.
 #[derive(Clone, Debug)]
@@ -41,6 +43,13 @@ impl Report {
     fn within(&mut self, name: impl Into<String>, value: f64, reference: f64, tol: f64) {
         let target = format!("{reference:.4} ± {tol:.3}");
         self.add(name, value, target, (value - reference).abs() <= tol);
+    }
+
+    /// The checks from index `from` on.
+    pub fn tail(&self, from: usize) -> Report {
+        Report {
+            checks: self.checks[from..].to_vec(),
+        }
     }
 
     pub fn passed(&self) -> bool {
@@ -203,15 +212,7 @@ fn ev_column(dir: &Path, name: &str) -> Result<Vec<f64>> {
 pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
     let scale = |n: usize| if quick { n / 2 } else { n };
     let mut r = Report::default();
-    let show = |r: &Report, from: usize| {
-        print!(
-            "{}",
-            Report {
-                checks: r.checks[from..].to_vec()
-            }
-            .render()
-        )
-    };
+    let show = |r: &Report, from: usize| print!("{}", r.tail(from).render());
 
     // M1 Brio–Wu: ≥ 400 particles along x over [−½, ½] (nx per 0.5 left + nx/2 right)
     let from = r.checks.len();

@@ -1,0 +1,323 @@
+//! `lodestar validate gravity`: tests.md G1, H3, H4 and S3 at their full sizes, and the
+//! measurements the CI tests share at reduced sizes.
+
+use super::Report;
+use crate::diagnostics::totals;
+use crate::error::Result;
+use crate::gravity::{compute_gravity, direct_sum};
+use crate::params::GravityParams;
+use crate::particles::Particles;
+use crate::setup::gravity::{evrard, freefall, gravity_sphere};
+use crate::setup::Lattice;
+use crate::simulation::Simulation;
+use crate::snapshot::IntegratorState;
+use lodestar_kernels::Simd;
+
+/// The G1 figures at one opening angle.
+#[derive(Clone, Copy, Debug)]
+pub struct TreeErrors {
+    /// largest per-particle |a_tree − a_direct|/|a_direct|
+    pub max: f64,
+    /// RMS of the same
+    pub rms: f64,
+    /// |Σ m Φ_tree − Σ m Φ_direct| / |Σ m Φ_direct|
+    pub potential: f64,
+}
+
+/// A G1 sphere: `n` random particles in the unit sphere with converged densities and ζ.
+pub fn g1_sphere(n: usize, density_tol: f64) -> Result<Simulation> {
+    let (p, mut params) = gravity_sphere(n, 7, 1.0, 1.0)?;
+    params.density.tol = density_tol;
+    let mut sim = Simulation::new(p, params, IntegratorState::START);
+    sim.density()?;
+    Ok(sim)
+}
+
+/// Self-gravity of the gas alone at opening angle θ: accelerations and potentials.
+pub fn tree_gravity(sim: &mut Simulation, theta: f64) -> (Vec<[f64; 3]>, Vec<f64>) {
+    let tree = sim.tree().clone();
+    let prm = GravityParams {
+        theta,
+        ..GravityParams::default()
+    };
+    let p = &mut sim.parts;
+    for d in 0..3 {
+        p.acc[d].fill(0.0);
+    }
+    compute_gravity::<Simd>(p, &tree, &sim.params.domain, &prm);
+    let acc = (0..p.len())
+        .map(|i| [p.acc[0][i], p.acc[1][i], p.acc[2][i]])
+        .collect();
+    (acc, p.gpot.clone())
+}
+
+fn norm(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+/// The tree at θ against the direct sum for the particles `targets`.
+pub fn tree_errors(sim: &mut Simulation, theta: f64, targets: &[usize]) -> TreeErrors {
+    let (acc, phi) = tree_gravity(sim, theta);
+    let exact = direct_sum(
+        &sim.parts,
+        &sim.params.domain,
+        &GravityParams::default(),
+        targets,
+    );
+    let mut errs = Vec::with_capacity(targets.len());
+    let (mut pot, mut pot_exact) = (0.0, 0.0);
+    for (&i, (a, f)) in targets.iter().zip(&exact) {
+        let diff = [acc[i][0] - a[0], acc[i][1] - a[1], acc[i][2] - a[2]];
+        errs.push(norm(diff) / norm(*a));
+        pot += sim.parts.mass[i] * phi[i];
+        pot_exact += sim.parts.mass[i] * f;
+    }
+    TreeErrors {
+        max: errs.iter().cloned().fold(0.0, f64::max),
+        rms: (errs.iter().map(|x| x * x).sum::<f64>() / errs.len().max(1) as f64).sqrt(),
+        potential: (pot - pot_exact).abs() / pot_exact.abs(),
+    }
+}
+
+/// Radii enclosing the mass fractions `fractions`, about the centre of mass.
+pub fn mass_radii(p: &Particles, fractions: &[f64]) -> Vec<f64> {
+    let mtot: f64 = p.mass.iter().sum();
+    let com: [f64; 3] =
+        std::array::from_fn(|d| (0..p.len()).map(|i| p.mass[i] * p.pos[d][i]).sum::<f64>() / mtot);
+    let mut r: Vec<(f64, f64)> = (0..p.len())
+        .map(|i| {
+            let r2: f64 = (0..3).map(|d| (p.pos[d][i] - com[d]).powi(2)).sum();
+            (r2.sqrt(), p.mass[i])
+        })
+        .collect();
+    r.sort_by(|a, b| a.0.total_cmp(&b.0));
+    fractions
+        .iter()
+        .map(|f| {
+            let mut m = 0.0;
+            r.iter()
+                .find(|(_, mi)| {
+                    m += mi;
+                    m >= f * mtot
+                })
+                .map_or(r[r.len() - 1].0, |x| x.0)
+        })
+        .collect()
+}
+
+/// r/r0 of a pressure-free shell at t/t_ff: r/r0 = cos²ζ with t/t_ff = (ζ + ½ sin 2ζ)/(π/2).
+pub fn freefall_radius(t_over_tff: f64) -> f64 {
+    let target = t_over_tff * std::f64::consts::FRAC_PI_2;
+    let (mut lo, mut hi) = (0.0, std::f64::consts::FRAC_PI_2);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if mid + 0.5 * (2.0 * mid).sin() < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo.cos().powi(2)
+}
+
+/// Free-fall time of a lattice sphere from its measured density: the mean SPH density
+/// inside r < 0.5 (a lattice cut to a sphere holds M = 1 at a density that differs from
+/// 3/(4π) by O(Δx/R)). Needs converged densities.
+pub fn measured_free_fall_time(p: &Particles) -> f64 {
+    let inner: Vec<f64> = (0..p.len())
+        .filter(|&i| (0..3).map(|d| p.pos[d][i].powi(2)).sum::<f64>() < 0.25)
+        .map(|i| p.rho[i])
+        .collect();
+    let rho = inner.iter().sum::<f64>() / inner.len().max(1) as f64;
+    (3.0 * std::f64::consts::PI / (32.0 * rho)).sqrt()
+}
+
+/// H4: errors of the 10%, 50%, 90% mass radii against the exact collapse at each t/t_ff.
+pub fn freefall_errors(n: usize, times: &[f64]) -> Result<Vec<[f64; 3]>> {
+    let (mut p, params) = freefall(n, Lattice::Cubic, None, 1.0, 1.0)?;
+    p.alpha.fill(params.viscosity.alpha);
+    let mut sim = Simulation::new(p, params, IntegratorState::START);
+    sim.density()?;
+    let t_ff = measured_free_fall_time(&sim.parts);
+    let fractions = [0.1, 0.5, 0.9];
+    let r0 = mass_radii(&sim.parts, &fractions);
+    let mut out = Vec::new();
+    for &t in times {
+        sim.advance_to(t * t_ff)?;
+        let r = mass_radii(&sim.parts, &fractions);
+        let exact = freefall_radius(t);
+        out.push(std::array::from_fn(|k| r[k] / r0[k] / exact - 1.0));
+    }
+    Ok(out)
+}
+
+/// H3 figures: the largest relative drift of the total energy up to t_end, the initial
+/// potential energy, and the times of the kinetic and thermal maxima (sampled every 0.05).
+#[derive(Clone, Copy, Debug)]
+pub struct EvrardFigures {
+    pub drift: f64,
+    pub w0: f64,
+    pub t_kinetic_peak: f64,
+    pub t_thermal_peak: f64,
+}
+
+pub fn evrard_figures(n: usize, t_end: f64) -> Result<EvrardFigures> {
+    let (mut p, params) = evrard(n, Lattice::Cubic, t_end, 0.1)?;
+    p.alpha.fill(params.viscosity.alpha);
+    let mut sim = Simulation::new(p, params, IntegratorState::START);
+    sim.evaluate()?;
+    let t0 = totals(&sim.parts, &sim.params);
+    let mut f = EvrardFigures {
+        drift: 0.0,
+        w0: t0.epot,
+        t_kinetic_peak: 0.0,
+        t_thermal_peak: 0.0,
+    };
+    let (mut kin, mut th) = (0.0, 0.0);
+    let samples = (t_end / 0.05).round() as usize;
+    for k in 1..=samples {
+        sim.advance_to(t_end * k as f64 / samples as f64)?;
+        let t = totals(&sim.parts, &sim.params);
+        f.drift = f.drift.max(((t.etot - t0.etot) / t0.etot).abs());
+        if t.ekin > kin {
+            (kin, f.t_kinetic_peak) = (t.ekin, sim.state.time);
+        }
+        if t.etherm > th {
+            (th, f.t_thermal_peak) = (t.etherm, sim.state.time);
+        }
+    }
+    Ok(f)
+}
+
+/// S3: the formation time of the first sink in units of the measured t_ff (NaN if none by
+/// 1.02 t_ff), and the mass error at 1.05 t_ff.
+pub fn sink_formation(n: usize) -> Result<(f64, f64)> {
+    let (mut p, params) = freefall(n, Lattice::Cubic, Some(1e4), 1.0, 1.0)?;
+    p.alpha.fill(params.viscosity.alpha);
+    let mut sim = Simulation::new(p, params, IntegratorState::START);
+    sim.density()?;
+    let t_ff = measured_free_fall_time(&sim.parts);
+    let m0: f64 = sim.parts.mass.iter().sum();
+    while sim.parts.sinks.is_empty() && sim.state.time < 1.02 * t_ff {
+        let target = sim.state.time + 0.01 * t_ff;
+        sim.advance_to(target)?;
+    }
+    let t_form = sim
+        .parts
+        .sinks
+        .t_form
+        .first()
+        .map_or(f64::NAN, |t| t / t_ff);
+    sim.advance_to(1.05 * t_ff)?;
+    let p = &sim.parts;
+    let m1 = p.mass.iter().sum::<f64>() + p.sinks.mass.iter().sum::<f64>();
+    Ok((t_form, (m1 - m0).abs()))
+}
+
+/// Runs G1 (10³ and 10⁵ particles, θ = 0.3–1), H4 (10⁴), H3 (10⁴ to t = 3) and S3 (4000),
+/// printing each figure beside its target; `quick` takes a tenth of the particles.
+pub fn gravity(quick: bool) -> Result<Report> {
+    let scale = |n: usize| if quick { n / 10 } else { n };
+    let mut r = Report::default();
+    let show = |r: &Report, from: usize| print!("{}", r.tail(from).render());
+
+    let from = r.checks.len();
+    for n in [1000, scale(100_000)] {
+        let mut sim = g1_sphere(n, 1e-4)?;
+        let targets: Vec<usize> = (0..sim.parts.len()).step_by((n / 1000).max(1)).collect();
+        let e0 = tree_errors(&mut sim, 0.0, &targets);
+        r.add(
+            format!("G1 N {n}, θ 0: max force error"),
+            e0.max,
+            "< 1e-12 (direct sum)",
+            e0.max < 1e-12,
+        );
+        let mut last = 0.0;
+        for theta in [0.3, 0.5, 0.7, 1.0] {
+            let e = tree_errors(&mut sim, theta, &targets);
+            let label = |what: &str| format!("G1 N {n}, θ {theta}: {what}");
+            if theta == 0.5 {
+                r.add(label("max force error"), e.max, "≤ 1e-2", e.max <= 1e-2);
+                r.add(label("RMS force error"), e.rms, "≤ 1e-3", e.rms <= 1e-3);
+                r.add(
+                    label("potential error"),
+                    e.potential,
+                    "≤ 5.2e-4",
+                    e.potential <= 5.2e-4,
+                );
+            } else {
+                r.add(
+                    label("RMS force error"),
+                    e.rms,
+                    "grows with θ",
+                    e.rms > last,
+                );
+            }
+            last = e.rms;
+        }
+    }
+    show(&r, from);
+
+    let from = r.checks.len();
+    let times = [0.25, 0.5, 0.75, 0.9];
+    let n = scale(10_000).max(1000);
+    for (t, errs) in times.iter().zip(freefall_errors(n, &times)?) {
+        let tol = if *t > 0.8 { 0.03 } else { 0.01 };
+        for (f, e) in [0.1, 0.5, 0.9].iter().zip(errs) {
+            r.add(
+                format!("H4 N {n}, t/t_ff {t}: r{:.0}% error", 100.0 * f),
+                e,
+                format!("|·| ≤ {tol}"),
+                e.abs() <= tol,
+            );
+        }
+    }
+    show(&r, from);
+
+    let from = r.checks.len();
+    let n = scale(10_000).max(1000);
+    let ev = evrard_figures(n, 3.0)?;
+    r.add(
+        format!("H3 N {n}: max |ΔE/E| to t = 3"),
+        ev.drift,
+        "≤ 0.01",
+        ev.drift <= 0.01,
+    );
+    r.add(
+        format!("H3 N {n}: W0"),
+        ev.w0,
+        "−0.6667 (softened: a little above)",
+        true,
+    );
+    r.add(
+        format!("H3 N {n}: t of the kinetic maximum"),
+        ev.t_kinetic_peak,
+        "≈ 0.9",
+        (0.7..=1.1).contains(&ev.t_kinetic_peak),
+    );
+    r.add(
+        format!("H3 N {n}: t of the thermal maximum"),
+        ev.t_thermal_peak,
+        "≈ 1.1",
+        (0.9..=1.3).contains(&ev.t_thermal_peak),
+    );
+    show(&r, from);
+
+    let from = r.checks.len();
+    let n = scale(4000).max(1000);
+    let (t_form, dm) = sink_formation(n)?;
+    r.add(
+        format!("S3 N {n}: sink formation t/t_ff"),
+        t_form,
+        "[0.99, 1.005]",
+        (0.99..=1.005).contains(&t_form),
+    );
+    r.add(
+        format!("S3 N {n}: mass error at 1.05 t_ff"),
+        dm,
+        "< 1e-12",
+        dm < 1e-12,
+    );
+    show(&r, from);
+    Ok(r)
+}
