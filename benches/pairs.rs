@@ -96,12 +96,12 @@ fn force<L: Lane>(c: &Cache, mhd: bool) -> f64 {
             let v_sig = L::splat(0.5)
                 * (fast_speed(&ma, dot(ma.b, k.rhat))
                     + fast_speed(&mb_side, dot(mb_side.b, k.rhat)));
-            mhd_pair(&k, mb, dv, w, v_sig, &ma, &mb_side, &terms, &mut macc);
+            mhd_pair(&k, mb, mb, dv, w, v_sig, &ma, &mb_side, &terms, &mut macc);
             v_sig
         } else {
             L::splat(1.1)
         };
-        hydro_pair(&k, mb, w, v_sig, &a, &b, &diss, &mut acc);
+        hydro_pair(&k, mb, mb, w, v_sig, &a, &b, &diss, &mut acc);
     }
     acc.a[0].sum() + acc.du.sum() + macc.force[0].sum() + macc.dbrho[1].sum()
 }

@@ -10,7 +10,7 @@ use crate::magnetic::{cleaning_speed, magnetosonic_speed, psi_of};
 use crate::neighbours::{map_groups, CandidateList, Candidates};
 use crate::params::{Domain, Formalism, MhdParams, PsiForm, RunParams};
 use crate::particles::Particles;
-use crate::tree::Tree;
+use crate::tree::{wrap, Tree};
 use bumpalo::Bump;
 use lodestar_kernels::hydro::{dot, hydro_pair, Dissipation, HydroAcc, HydroSide, PairKernel};
 use lodestar_kernels::mhd::{fast_speed, mhd_pair, MhdAcc, MhdSide, MhdTerms};
@@ -245,6 +245,16 @@ fn force_group<'b, L: Lane>(
     });
     let with_mean = matches!(mag, Some((_, t)) if t.formalism == Formalism::AverageH);
     let mut lanes = 0u64;
+    // sinks relative to the group centre (nearest image), for the rule that a sink between
+    // two particles switches off their forces (spec §9)
+    let size = domain.size();
+    let sinks_rel: Vec<[f64; 3]> = (0..parts.sinks.len())
+        .map(|s| {
+            let x = parts.sinks.position(s);
+            std::array::from_fn(|d| wrap(x[d] - cands.centre[d], size[d], domain.periodic))
+        })
+        .collect();
+    let reach_cands = 2.0 * cands.hmax();
     let out = (node.start..node.end)
         .map(|i| {
             let xa_rel = cands.relative(parts, domain, i);
@@ -275,6 +285,14 @@ fn force_group<'b, L: Lane>(
             let mut acc = HydroAcc::<L>::default();
             let mut macc = MhdAcc::<L>::default();
             let h_a = parts.h[i];
+            // s − a of every sink that can lie between a and a neighbour (|s − a| < r_ab)
+            let reach = (2.0 * h_a).max(reach_cands);
+            let sinks_near: Vec<[L; 3]> = sinks_rel
+                .iter()
+                .map(|s| std::array::from_fn(|d| s[d] - xa_rel[d]))
+                .filter(|sa: &[f64; 3]| sa.iter().map(|c| c * c).sum::<f64>() < reach * reach)
+                .map(|sa| sa.map(L::splat))
+                .collect();
             cands.for_each_reachable(xa_rel, h_a, true, &periods, |ch| {
                 lanes += (ch.end - ch.start) as u64;
                 for c in (ch.start..ch.end).step_by(L::WIDTH) {
@@ -293,6 +311,11 @@ fn force_group<'b, L: Lane>(
                     let dv: [L; 3] = std::array::from_fn(|d| va[d] - L::load(vel[d], c));
                     let w = dot(dv, k.rhat);
                     let mb = L::load(mass, c);
+                    // (s − a)·(s − b) < 0: the sink lies inside the sphere on the diameter ab
+                    let mb_force = sinks_near.iter().fold(mb, |m, sa| {
+                        let s_b = std::array::from_fn(|k| sa[k] + d[k]);
+                        L::select(dot(*sa, s_b).lt(L::splat(0.0)), L::splat(0.0), m)
+                    });
                     let v_sig = match (&magnetic, &a_mag) {
                         (Some((side, _, terms)), Some(a_m)) => {
                             let b_m = MhdSide {
@@ -311,12 +334,12 @@ fn force_group<'b, L: Lane>(
                             let v_sig = L::splat(0.5)
                                 * (fast_speed(a_m, dot(a_m.b, k.rhat))
                                     + fast_speed(&b_m, dot(b_m.b, k.rhat)));
-                            mhd_pair(&k, mb, dv, w, v_sig, a_m, &b_m, terms, &mut macc);
+                            mhd_pair(&k, mb, mb_force, dv, w, v_sig, a_m, &b_m, terms, &mut macc);
                             v_sig
                         }
                         _ => L::splat(0.5) * (c_a + L::load(c_sound, c)),
                     };
-                    hydro_pair(&k, mb, w, v_sig, &a_side, &b_side, diss, &mut acc);
+                    hydro_pair(&k, mb, mb_force, w, v_sig, &a_side, &b_side, diss, &mut acc);
                 }
             });
             let mut o = ForceOut {

@@ -315,8 +315,11 @@ fn one_line(e: &toml::de::Error, text: &str) -> String {
     let msg = e.message().trim().replace('\n', " ");
     match e.span() {
         Some(span) => {
-            let line = 1 + text[..span.start.min(text.len())].matches('\n').count();
-            format!("line {line}: {msg}")
+            let start = span.start.min(text.len());
+            let line = 1 + text[..start].matches('\n').count();
+            // the offending line itself names the key
+            let content = text.lines().nth(line - 1).unwrap_or("").trim();
+            format!("line {line} (`{content}`): {msg}")
         }
         None => msg,
     }

@@ -155,7 +155,7 @@ fn bad_command_lines_are_rejected() {
         &["--nx"],
     );
     fails_with(
-        &lodestar(&["bench", "--physics", "gravity", "--n", "1000"]),
+        &lodestar(&["bench", "--physics", "plasma", "--n", "1000"]),
         &["--physics"],
     );
     fails_with(&lodestar(&["run", "/nonexistent/run.toml"]), &["run.toml"]);
@@ -200,4 +200,66 @@ fn bad_mhd_parameters_are_rejected_with_the_key() {
     let out = lodestar(&["setup", "briowu", "--formalism", "mean", "--out", d]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown formalism 'mean'"));
+}
+
+#[test]
+fn bad_gravity_and_sink_parameters_are_rejected_with_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    let out = lodestar(&[
+        "setup",
+        "freefall",
+        "--n",
+        "500",
+        "--rho-crit",
+        "100",
+        "--out",
+        d,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let original = std::fs::read_to_string(dir.path().join("run.toml")).unwrap();
+    let cases: [(&Edit, &[&str]); 4] = [
+        (
+            &|t: &str| t.replace("theta = 0.5", "theta = -0.5"),
+            &["gravity.theta"],
+        ),
+        (
+            &|t: &str| t.replace("boundary = \"minimum-image\"", "boundary = \"ewald\""),
+            &["unknown variant", "ewald"],
+        ),
+        (
+            &|t: &str| t.replace("tol = 0.000000001", "tol = 0.0"),
+            &["sinks.tol"],
+        ),
+        (
+            &|t: &str| t.replace("[sinks]\ncreate = true", "[sinks]\ncreate = 1"),
+            &["create"],
+        ),
+    ];
+    for (edit, needles) in cases {
+        let toml = with_param(dir.path(), |t| edit(t));
+        assert_ne!(
+            std::fs::read_to_string(&toml).unwrap(),
+            original,
+            "edit applies"
+        );
+        fails_with(&lodestar(&["run", &toml]), needles);
+        std::fs::write(dir.path().join("run.toml"), &original).unwrap();
+    }
+    assert!(!dir.path().join("snap_00001.h5").exists());
+    fails_with(
+        &lodestar(&[
+            "setup",
+            "freefall",
+            "--n",
+            "10",
+            "--out",
+            &format!("{d}/small"),
+        ]),
+        &["--n"],
+    );
 }

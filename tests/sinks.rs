@@ -219,3 +219,105 @@ fn s3_sink_forms_in_a_collapsing_sphere_at_the_analytic_time() {
     assert!((0.99..=1.005).contains(&t_form), "t_form/t_ff = {t_form}");
     assert!(dm < 1e-12);
 }
+
+/// Spec §9: a sink between two gas particles, (x_s − x_a)·(x_s − x_b) < 0, switches off
+/// their pressure force (and viscosity, MHD force, cleaning, resistivity). In a uniform
+/// lattice at rest every pressure force cancels; with a sink inside, the pairs across it are
+/// gone: the force on each particle equals the brute-force sum over the pairs the sink does
+/// not separate, momentum stays conserved, and particles near the sink are pushed toward it.
+#[test]
+fn a_sink_between_two_particles_switches_off_their_pressure_force() {
+    use lodestar::eos::pressure_sound_speed;
+    use lodestar::tree::wrap;
+    use lodestar_kernels::hydro::{hydro_pair, Dissipation, HydroAcc, HydroSide, PairKernel};
+    let nx = 10;
+    let (dx, domain) = lodestar::setup::unit_box(nx).unwrap();
+    let mut p = Particles::default();
+    fill_lattice(
+        &mut p,
+        Lattice::Cubic,
+        domain.min,
+        domain.max,
+        dx,
+        dx.powi(3),
+        |_| ([0.0; 3], 1.0),
+    );
+    let params = lodestar::setup::adiabatic_params("lattice", 5.0 / 3.0, domain, 1.0, 1.0);
+    // a (nearly massless) sink at a lattice-cell corner near the centre, off every plane of particles
+    p.sinks
+        .push(0, 1e-15, [0.0, 0.0, 0.0], [0.0; 3], 0.5 * dx, 0.0, 0.0);
+    p.alpha.fill(params.viscosity.alpha);
+    let mut sim = Simulation::new(p, params, IntegratorState::START);
+    sim.evaluate().unwrap();
+    let p = &sim.parts;
+    let size = domain.size();
+    let side = |i: usize| {
+        let (pr, _) = pressure_sound_speed(&sim.params.eos, p.rho[i], p.u[i]);
+        HydroSide {
+            p_term: pr / (p.omega[i] * p.rho[i] * p.rho[i]),
+            omega_inv: 1.0 / p.omega[i],
+            rho: p.rho[i],
+            pressure: pr,
+            alpha: p.alpha[i],
+            u: p.u[i],
+        }
+    };
+    let diss = Dissipation {
+        alpha_u: sim.params.conductivity.alpha_u,
+        conductivity_vsig_w: false,
+    };
+    let xs = p.sinks.position(0);
+    let mut scale = 0.0f64;
+    let mut toward = 0;
+    for i in 0..p.len() {
+        let mut acc = HydroAcc::<f64>::default();
+        for j in 0..p.len() {
+            let d: [f64; 3] =
+                std::array::from_fn(|k| wrap(p.pos[k][i] - p.pos[k][j], size[k], true));
+            let r = d.iter().map(|c| c * c).sum::<f64>().sqrt();
+            if j == i || r >= 2.0 * p.h[i].max(p.h[j]) {
+                continue;
+            }
+            let sa: [f64; 3] = std::array::from_fn(|k| wrap(xs[k] - p.pos[k][i], size[k], true));
+            let separated = (0..3).map(|k| sa[k] * (sa[k] + d[k])).sum::<f64>() < 0.0;
+            let k = PairKernel::new(d, 1.0 / p.h[i], 1.0 / p.h[j], false);
+            let mb = p.mass[j];
+            hydro_pair(
+                &k,
+                mb,
+                if separated { 0.0 } else { mb },
+                0.0,
+                0.0,
+                &side(i),
+                &side(j),
+                &diss,
+                &mut acc,
+            );
+        }
+        let a = [p.acc[0][i], p.acc[1][i], p.acc[2][i]];
+        scale = scale.max(acc.a.iter().map(|c| c.abs()).fold(0.0, f64::max));
+        for k in 0..3 {
+            assert!(
+                (a[k] - acc.a[k]).abs() < 1e-9,
+                "particle {i}: {a:?} vs {:?}",
+                acc.a
+            );
+        }
+        let sa: [f64; 3] = std::array::from_fn(|k| wrap(xs[k] - p.pos[k][i], size[k], true));
+        if sa.iter().map(|c| c * c).sum::<f64>() < (1.5 * dx).powi(2) {
+            assert!(
+                (0..3).map(|k| a[k] * sa[k]).sum::<f64>() > 0.0,
+                "pushed toward the sink"
+            );
+            toward += 1;
+        }
+    }
+    assert!(
+        scale > 1e-2,
+        "the sink must change the forces (largest {scale:.3e})"
+    );
+    assert_eq!(toward, 8, "the eight particles around the sink");
+    let total: [f64; 3] =
+        std::array::from_fn(|k| (0..p.len()).map(|i| p.mass[i] * p.acc[k][i]).sum());
+    assert!(total.iter().all(|t| t.abs() < 1e-15), "momentum {total:?}");
+}

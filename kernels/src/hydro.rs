@@ -194,12 +194,15 @@ impl<L: Lane> Default for HydroAcc<L> {
 /// Adds the grad-h pressure force and pdV work (spec §3), the sphNG-form artificial
 /// viscosity (spec §6.1, "β = 2α") and the artificial conductivity (spec §6.3) of a batch.
 /// `dv` = v_a − v_b, `w` = v_ab·r̂, `v_sig` = v̄_s (½(c_a + c_b), or the projected fast
-/// speeds of [`crate::mhd::fast_speed`] in MHD).
+/// speeds of [`crate::mhd::fast_speed`] in MHD). `mb_force` is `mb` except on pairs that a
+/// sink separates, where it is zero: they keep the pdV work but lose the pressure force and
+/// the viscosity (spec §9, sphNG `inosink`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn hydro_pair<L: Lane>(
     k: &PairKernel<L>,
     mb: L,
+    mb_force: L,
     w: L,
     v_sig: L,
     a: &HydroSide<L>,
@@ -220,11 +223,11 @@ pub fn hydro_pair<L: Lane>(
         alpha_mean * w * (L::splat(2.0) * w - v_sig) / rho_mean,
         zero,
     );
-    let f_total = mb * pi_visc.mul_add(grad_mean, f_pressure);
+    let f_total = mb_force * pi_visc.mul_add(grad_mean, f_pressure);
     for (acc_d, rhat_d) in acc.a.iter_mut().zip(k.rhat) {
         *acc_d = (-f_total).mul_add(rhat_d, *acc_d);
     }
-    let mut du = mb * w * a.p_term.mul_add(k.grad_a, half * pi_visc * grad_mean);
+    let mut du = w * (mb * a.p_term * k.grad_a + mb_force * half * pi_visc * grad_mean);
     if diss.alpha_u > 0.0 {
         let v_sig_u = if diss.conductivity_vsig_w {
             w.abs()

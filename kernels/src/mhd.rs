@@ -122,12 +122,15 @@ pub fn fast_speed<L: Lane>(s: &MhdSide<L>, b_dot_rhat: L) -> L {
 
 /// Adds the magnetic terms of a batch of pairs. `dv` = v_a − v_b, `w` = v_ab·r̂, `v_sig` =
 /// v̄_s = ½(c_f,a + c_f,b) (from [`fast_speed`], shared with the viscosity), `mb` the masses
-/// (zero on padding lanes).
+/// (zero on padding lanes). `mb_force` is `mb` except on pairs that a sink separates, where
+/// it is zero: they keep the induction and ∇·B but lose the magnetic force, the cleaning
+/// and the resistivity (spec §9, sphNG `inosink`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn mhd_pair<L: Lane>(
     k: &PairKernel<L>,
     mb: L,
+    mb_force: L,
     dv: [L; 3],
     w: L,
     v_sig: L,
@@ -159,9 +162,9 @@ pub fn mhd_pair<L: Lane>(
     let along_ba = t_a - chi * t_b;
     for d in 0..3 {
         let f = b.b[d].mul_add(t_b, a.b[d] * along_ba) - f_iso * k.rhat[d];
-        acc.force[d] = mb.mul_add(f, acc.force[d]);
+        acc.force[d] = mb_force.mul_add(f, acc.force[d]);
         acc.induction[d] = (mb * ba_r * g_a).mul_add(dv[d], acc.induction[d]);
-        acc.dbrho[d] = (-mb * clean).mul_add(k.rhat[d], acc.dbrho[d]);
+        acc.dbrho[d] = (-mb_force * clean).mul_add(k.rhat[d], acc.dbrho[d]);
     }
     // artificial resistivity (spec §6.2): d(B/ρ)_a += m_b η_ab (B_a − B_b),
     // du_a += −½ m_b η_ab |B_a − B_b|², with η_ab ≤ 0
@@ -185,7 +188,7 @@ pub fn mhd_pair<L: Lane>(
         }
     };
     let db = [a.b[0] - b.b[0], a.b[1] - b.b[1], a.b[2] - b.b[2]];
-    let m_eta = mb * eta;
+    let m_eta = mb_force * eta;
     for d in 0..3 {
         acc.dbrho[d] = m_eta.mul_add(db[d], acc.dbrho[d]);
     }
@@ -275,7 +278,7 @@ mod tests {
                     let w = dot(dv, k.rhat);
                     let vs =
                         0.5 * (fast_speed(&a, dot(a.b, k.rhat)) + fast_speed(&b, dot(b.b, k.rhat)));
-                    mhd_pair(&k, 0.01, dv, w, vs, &a, &b, &terms, &mut scalar);
+                    mhd_pair(&k, 0.01, 0.01, dv, w, vs, &a, &b, &terms, &mut scalar);
                 }
                 let load = |c: usize| Simd::from(std::array::from_fn::<f64, 8, _>(|i| ds[i][c]));
                 let spl = |s: &MhdSide<f64>| MhdSide::<Simd> {
@@ -304,6 +307,7 @@ mod tests {
                 let mut simd = MhdAcc::<Simd>::default();
                 mhd_pair(
                     &k,
+                    Simd::splat(0.01),
                     Simd::splat(0.01),
                     sdv,
                     w,
