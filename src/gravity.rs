@@ -165,7 +165,12 @@ fn gravity_group<L: Lane>(
             .sum();
         let d_min = gap2.sqrt();
         let contains_group = n.start < g.end && g.start < n.end;
+        // with the minimum image, every particle of the node must have the image of its
+        // centre of mass as nearest image from every point of the group, or the multipoles
+        // would not be those of what the direct sum sees
+        let one_image = !periodic || (0..3).all(|d| rel[d].abs() + m.size + gh[d] < 0.5 * size[d]);
         let far = !contains_group
+            && one_image
             && m.size < prm.theta * d_min
             && d_min >= m.size + 2.0 * g.hmax.max(n.hmax);
         if far {

@@ -204,6 +204,15 @@ impl Simulation {
             Ok(())
         };
         let dt_next = rkf_step(&mut self.parts, &self.params, dt, &mut eval)?;
+        // a step that no longer advances the time is a stalled run, not a slow one
+        let floor = MIN_STEP_FRACTION * self.params.run.t_end.max(self.state.time);
+        if !(dt_next > floor) {
+            return Err(Error::Physics(format!(
+                "the timestep fell to {dt_next:.3e} at t = {:.6e} (below {floor:.1e}): {}",
+                self.state.time + dt,
+                stall_hint(&self.parts)
+            )));
+        }
         self.density_stats = last_stats;
         self.state.time += dt;
         self.state.step += 1;
@@ -252,6 +261,32 @@ impl Simulation {
         } else {
             initial_step(&self.parts, &self.params)
         }
+    }
+}
+
+/// The smallest step a run may take, as a fraction of max(t_end, t).
+const MIN_STEP_FRACTION: f64 = 1e-12;
+
+/// What most likely forces the step down: the closest pair of sinks, if any.
+fn stall_hint(p: &Particles) -> String {
+    let sk = &p.sinks;
+    let mut closest: Option<(f64, u64, u64)> = None;
+    for a in 0..sk.len() {
+        for b in a + 1..sk.len() {
+            let d: f64 = (0..3)
+                .map(|k| (sk.pos[k][a] - sk.pos[k][b]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if closest.is_none_or(|c| d < c.0) {
+                closest = Some((d, sk.id[a], sk.id[b]));
+            }
+        }
+    }
+    match closest {
+        Some((d, a, b)) => format!(
+            "sinks {a} and {b} are {d:.3e} apart (unsoftened point masses; raise sinks.r_crit or set sinks.h_soft); resume from the last snapshot after changing run.toml"
+        ),
+        None => "resume from the last snapshot with a smaller integrator.tol or dt_max".into(),
     }
 }
 

@@ -8,12 +8,24 @@ use lodestar::simulation;
 use lodestar::snapshot::{self, list_snapshots};
 use std::path::Path;
 
-/// A small run of each kind: hydrodynamic (Sod) and MHD (Orszag–Tang, with cleaning and
-/// both switches).
+/// A small run of each kind: hydrodynamic (Sod), MHD (Orszag–Tang, with cleaning and both
+/// switches), and self-gravity with a sink that forms between the first and second outputs
+/// and then accretes.
 #[derive(Clone, Copy)]
 enum Kind {
     Sod,
     OrszagTang,
+    SinkCollapse,
+}
+
+impl Kind {
+    /// Snapshot interval; runs go to twice it.
+    fn dt_out(self) -> f64 {
+        match self {
+            Kind::SinkCollapse => 0.56,
+            _ => 0.02,
+        }
+    }
 }
 
 fn small_run(dir: &Path, kind: Kind, t_end: f64) {
@@ -22,8 +34,11 @@ fn small_run(dir: &Path, kind: Kind, t_end: f64) {
         Kind::OrszagTang => {
             mhd::orszag_tang(24, Lattice::Closepacked, t_end, Formalism::AverageH).unwrap()
         }
+        Kind::SinkCollapse => {
+            setup::gravity::freefall(500, Lattice::Cubic, Some(100.0), t_end, 0.1).unwrap()
+        }
     };
-    params.run.dt_out = 0.02;
+    params.run.dt_out = kind.dt_out();
     setup::write_setup(dir, parts, params, false).unwrap();
 }
 
@@ -47,8 +62,10 @@ fn assert_same_run(a: &Path, b: &Path) {
         assert_eq!(x.state, y.state, "integrator state of snapshot {ia}");
         assert!(x.parts == y.parts, "particle data of snapshot {ia} differs");
     }
-    let ev = |d: &Path| std::fs::read_to_string(d.join("evolution.ev")).unwrap();
-    assert_eq!(ev(a), ev(b), "evolution logs differ");
+    for log in ["evolution.ev", "sinks.ev", "accretion.ev"] {
+        let ev = |d: &Path| std::fs::read_to_string(d.join(log)).unwrap();
+        assert_eq!(ev(a), ev(b), "{log} differs");
+    }
 }
 
 #[test]
@@ -79,19 +96,41 @@ fn resumed_run_equals_uninterrupted_run() {
     }
 }
 
-fn resume_matches(kind: Kind) {
+#[test]
+fn self_gravity_and_sinks_are_reproducible_and_resume_exactly() {
+    let kind = Kind::SinkCollapse;
+    let t_end = 2.0 * kind.dt_out();
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    small_run(a.path(), kind, 0.04);
+    small_run(a.path(), kind, t_end);
+    small_run(b.path(), kind, t_end);
+    run_with_threads(a.path(), 1, false);
+    run_with_threads(b.path(), 2, false);
+    assert_same_run(a.path(), b.path());
+    let last = list_snapshots(a.path()).unwrap().pop().unwrap().1;
+    let snap = snapshot::read(&last).unwrap();
+    assert_eq!(snap.parts.sinks.len(), 1, "a sink forms before the end");
+    let first = list_snapshots(a.path()).unwrap()[1].1.clone();
+    assert!(
+        snapshot::read(&first).unwrap().parts.sinks.is_empty(),
+        "and after the first output"
+    );
+    resume_matches(kind);
+}
+
+fn resume_matches(kind: Kind) {
+    let (t1, t2) = (kind.dt_out(), 2.0 * kind.dt_out());
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    small_run(a.path(), kind, t2);
     run_with_threads(a.path(), 2, false);
     // the interrupted run: stops at the first output, with a half-written snapshot left over
-    small_run(b.path(), kind, 0.04);
+    small_run(b.path(), kind, t2);
     let toml = b.path().join("run.toml");
     let mut params = RunParams::load(&toml).unwrap();
-    params.run.t_end = 0.02;
+    params.run.t_end = t1;
     std::fs::write(&toml, params.to_toml()).unwrap();
     run_with_threads(b.path(), 2, false);
     std::fs::write(b.path().join("snap_00002.h5.tmp"), b"crashed while writing").unwrap();
-    params.run.t_end = 0.04;
+    params.run.t_end = t2;
     std::fs::write(&toml, params.to_toml()).unwrap();
     run_with_threads(b.path(), 2, true);
     // the leftover was replaced by the complete snapshot of the same index

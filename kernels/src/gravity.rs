@@ -94,7 +94,8 @@ pub fn node_far_field<L: Lane>(d: [L; 3], n: &NodeSide<L>, acc: &mut GravityAcc<
     let [xx, xy, xz, yy, yz, zz] = n.quad;
     let [xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz, yzz, zzz] = n.oct;
     let r2 = dot(d, d);
-    let rinv2 = L::splat(1.0) / r2;
+    // padding lanes (zero mass) may sit anywhere once wrapped by the minimum image
+    let rinv2 = L::select(n.mass.gt(L::splat(0.0)), L::splat(1.0) / r2, L::splat(0.0));
     let rinv = rinv2.sqrt();
     let rinv3 = rinv * rinv2;
     let rinv5 = rinv3 * rinv2;

@@ -174,7 +174,8 @@ pub fn freefall(
             create: true,
             rho_crit,
             r_acc,
-            r_crit: r_acc,
+            // Phantom's default: no second sink within 5 accretion radii of the first
+            r_crit: 5.0 * r_acc,
             h_soft: 0.0,
             tol: 1e-9,
         });

@@ -5,13 +5,16 @@ use super::Report;
 use crate::diagnostics::totals;
 use crate::error::Result;
 use crate::gravity::{compute_gravity, direct_sum};
-use crate::params::GravityParams;
+use crate::params::{GravityBoundary, GravityParams};
 use crate::particles::Particles;
 use crate::setup::gravity::{evrard, freefall, gravity_sphere};
 use crate::setup::Lattice;
 use crate::simulation::Simulation;
 use crate::snapshot::IntegratorState;
 use lodestar_kernels::Simd;
+
+/// The boundary of the open-space problems (no periodic box, so either gives the same).
+const OPEN: GravityBoundary = GravityBoundary::MinimumImage;
 
 /// The G1 figures at one opening angle.
 #[derive(Clone, Copy, Debug)]
@@ -33,13 +36,15 @@ pub fn g1_sphere(n: usize, density_tol: f64) -> Result<Simulation> {
     Ok(sim)
 }
 
-/// Self-gravity of the gas alone at opening angle θ: accelerations and potentials.
-pub fn tree_gravity(sim: &mut Simulation, theta: f64) -> (Vec<[f64; 3]>, Vec<f64>) {
+/// Self-gravity of the gas alone at opening angle θ with `boundary` (minimum image or
+/// isolated in a periodic box): accelerations and potentials.
+pub fn tree_gravity(
+    sim: &mut Simulation,
+    theta: f64,
+    boundary: GravityBoundary,
+) -> (Vec<[f64; 3]>, Vec<f64>) {
     let tree = sim.tree().clone();
-    let prm = GravityParams {
-        theta,
-        ..GravityParams::default()
-    };
+    let prm = GravityParams { theta, boundary };
     let p = &mut sim.parts;
     for d in 0..3 {
         p.acc[d].fill(0.0);
@@ -56,14 +61,15 @@ fn norm(a: [f64; 3]) -> f64 {
 }
 
 /// The tree at θ against the direct sum for the particles `targets`.
-pub fn tree_errors(sim: &mut Simulation, theta: f64, targets: &[usize]) -> TreeErrors {
-    let (acc, phi) = tree_gravity(sim, theta);
-    let exact = direct_sum(
-        &sim.parts,
-        &sim.params.domain,
-        &GravityParams::default(),
-        targets,
-    );
+pub fn tree_errors(
+    sim: &mut Simulation,
+    theta: f64,
+    boundary: GravityBoundary,
+    targets: &[usize],
+) -> TreeErrors {
+    let (acc, phi) = tree_gravity(sim, theta, boundary);
+    let prm = GravityParams { theta, boundary };
+    let exact = direct_sum(&sim.parts, &sim.params.domain, &prm, targets);
     let mut errs = Vec::with_capacity(targets.len());
     let (mut pot, mut pot_exact) = (0.0, 0.0);
     for (&i, (a, f)) in targets.iter().zip(&exact) {
@@ -225,7 +231,7 @@ pub fn gravity(quick: bool) -> Result<Report> {
     for n in [1000, scale(100_000)] {
         let mut sim = g1_sphere(n, 1e-4)?;
         let targets: Vec<usize> = (0..sim.parts.len()).step_by((n / 1000).max(1)).collect();
-        let e0 = tree_errors(&mut sim, 0.0, &targets);
+        let e0 = tree_errors(&mut sim, 0.0, OPEN, &targets);
         r.add(
             format!("G1 N {n}, θ 0: max force error"),
             e0.max,
@@ -234,7 +240,7 @@ pub fn gravity(quick: bool) -> Result<Report> {
         );
         let mut last = 0.0;
         for theta in [0.3, 0.5, 0.7, 1.0] {
-            let e = tree_errors(&mut sim, theta, &targets);
+            let e = tree_errors(&mut sim, theta, OPEN, &targets);
             let label = |what: &str| format!("G1 N {n}, θ {theta}: {what}");
             if theta == 0.5 {
                 r.add(label("max force error"), e.max, "≤ 1e-2", e.max <= 1e-2);
