@@ -206,7 +206,7 @@ impl Simulation {
         let dt_next = rkf_step(&mut self.parts, &self.params, dt, &mut eval)?;
         // a step that no longer advances the time is a stalled run, not a slow one
         let floor = MIN_STEP_FRACTION * self.params.run.t_end.max(self.state.time);
-        if !(dt_next > floor) {
+        if dt_next.is_nan() || dt_next <= floor {
             return Err(Error::Physics(format!(
                 "the timestep fell to {dt_next:.3e} at t = {:.6e} (below {floor:.1e}): {}",
                 self.state.time + dt,
