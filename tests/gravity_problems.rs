@@ -43,3 +43,33 @@ fn h3_evrard_collapse_conserves_energy() {
     assert!(f.drift < 0.01, "energy drift {:.3e}", f.drift);
     assert!((0.7..=1.1).contains(&f.t_kinetic_peak) && (0.9..=1.3).contains(&f.t_thermal_peak));
 }
+
+/// H5 setup: 1 M_⊙ in R = 5e16 cm with Ω = 7.2e-13 rad/s and c_s = 1.66e4 cm/s gives the
+/// thermal and rotational energy ratios α ≈ 0.26 and β ≈ 0.16 of tests.md, t_ff ≈ 1.08e12 s,
+/// and the m = 2 density contrast 1 ± A.
+#[test]
+fn h5_boss_bodenheimer_setup_has_the_published_energy_ratios() {
+    use lodestar::setup::gravity::boss_bodenheimer;
+    use lodestar::setup::Lattice;
+    let (p, params) = boss_bodenheimer(20_000, Lattice::Cubic, 0.1, 1.3, 0.1).unwrap();
+    let m: f64 = p.mass.iter().sum();
+    let radius = 5.0;
+    let egrav = 0.6 * m * m / radius;
+    let cs2 = 2.0 / 3.0 * p.u[0];
+    let alpha = 1.5 * m * cs2 / egrav;
+    let erot: f64 = (0..p.len())
+        .map(|i| 0.5 * p.mass[i] * (p.vel[0][i].powi(2) + p.vel[1][i].powi(2)))
+        .sum();
+    let beta = erot / egrav;
+    let t_ff_s = params.run.t_end / 1.3 * params.units.utime();
+    println!("alpha {alpha:.3}, beta {beta:.3}, t_ff {t_ff_s:.3e} s");
+    assert!((alpha - 0.26).abs() < 0.01 && (beta - 0.16).abs() < 0.01);
+    assert!((t_ff_s / 1.08e12 - 1.0).abs() < 0.01);
+    // the m = 2 amplitude: for ρ ∝ 1 + A cos 2φ, ⟨cos 2φ⟩ = A/2 over the mass
+    let mean_cos: f64 = (0..p.len())
+        .map(|i| p.mass[i] * (2.0 * p.pos[1][i].atan2(p.pos[0][i])).cos())
+        .sum::<f64>()
+        / m;
+    println!("m = 2 amplitude {:.4}", 2.0 * mean_cos);
+    assert!((2.0 * mean_cos - 0.1).abs() < 0.005);
+}
