@@ -61,10 +61,13 @@ impl Report {
             .iter()
             .map(|c| {
                 let verdict = if c.pass { "ok  " } else { "MISS" };
-                format!(
-                    "{verdict} {:<48} {:>12.5}   target {}\n",
-                    c.name, c.value, c.target
-                )
+                // small figures (errors) in scientific notation
+                let value = if c.value != 0.0 && c.value.abs() < 1e-2 {
+                    format!("{:.3e}", c.value)
+                } else {
+                    format!("{:.5}", c.value)
+                };
+                format!("{verdict} {:<48} {value:>12}   target {}\n", c.name, c.target)
             })
             .collect()
     }
