@@ -75,7 +75,12 @@ pub fn compute_density<L: Lane>(
             .par_iter()
             .map_init(Bump::new, |bump, &g| {
                 bump.reset();
-                solve_group::<L>(bump, parts, tree, domain, prm, softening, g)
+                // the ζ sums only where self-gravity needs them, decided at compile time
+                if softening {
+                    solve_group::<L, true>(bump, parts, tree, domain, prm, g)
+                } else {
+                    solve_group::<L, false>(bump, parts, tree, domain, prm, g)
+                }
             })
             .collect::<Result<_>>()?
     };
@@ -115,13 +120,12 @@ pub fn compute_density<L: Lane>(
     Ok((stats, lists))
 }
 
-fn solve_group<L: Lane>(
+fn solve_group<L: Lane, const SOFTENING: bool>(
     bump: &Bump,
     parts: &Particles,
     tree: &Tree,
     domain: &Domain,
     prm: &DensityParams,
-    softening: bool,
     group: usize,
 ) -> Result<(Vec<Converged>, Option<CandidateList>)> {
     let node = &tree.nodes[group];
@@ -193,7 +197,7 @@ fn solve_group<L: Lane>(
                         let dv = std::array::from_fn(|k| va[k] - L::load(vel[k], c));
                         let mb = L::load(mass, c);
                         let q = acc.add(d, dv, mb, h_inv);
-                        if softening {
+                        if SOFTENING {
                             acc.add_softening(q, mb);
                         }
                     }

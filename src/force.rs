@@ -135,8 +135,13 @@ pub fn compute_forces<L: Lane>(
             domain,
             diss: &diss,
         };
+        // the sink rule's per-pair test only in runs with sinks, decided at compile time
         map_groups(tree, parts, domain, lists, |bump, cands, g| {
-            force_group::<L>(bump, cands, &ctx, g)
+            if parts.sinks.is_empty() {
+                force_group::<L, false>(bump, cands, &ctx, g)
+            } else {
+                force_group::<L, true>(bump, cands, &ctx, g)
+            }
         })
     };
     let mut stats = ForceStats::default();
@@ -199,7 +204,7 @@ struct GroupCtx<'a> {
     diss: &'a Dissipation,
 }
 
-fn force_group<'b, L: Lane>(
+fn force_group<'b, L: Lane, const SINKS: bool>(
     bump: &'b Bump,
     cands: &Candidates<'b>,
     ctx: &GroupCtx,
@@ -287,12 +292,16 @@ fn force_group<'b, L: Lane>(
             let h_a = parts.h[i];
             // s − a of every sink that can lie between a and a neighbour (|s − a| < r_ab)
             let reach = (2.0 * h_a).max(reach_cands);
-            let sinks_near: Vec<[L; 3]> = sinks_rel
-                .iter()
-                .map(|s| std::array::from_fn(|d| s[d] - xa_rel[d]))
-                .filter(|sa: &[f64; 3]| sa.iter().map(|c| c * c).sum::<f64>() < reach * reach)
-                .map(|sa| sa.map(L::splat))
-                .collect();
+            let sinks_near: Vec<[L; 3]> = if !SINKS {
+                Vec::new()
+            } else {
+                sinks_rel
+                    .iter()
+                    .map(|s| std::array::from_fn(|d| s[d] - xa_rel[d]))
+                    .filter(|sa: &[f64; 3]| sa.iter().map(|c| c * c).sum::<f64>() < reach * reach)
+                    .map(|sa| sa.map(L::splat))
+                    .collect()
+            };
             cands.for_each_reachable(xa_rel, h_a, true, &periods, |ch| {
                 lanes += (ch.end - ch.start) as u64;
                 for c in (ch.start..ch.end).step_by(L::WIDTH) {
@@ -312,10 +321,14 @@ fn force_group<'b, L: Lane>(
                     let w = dot(dv, k.rhat);
                     let mb = L::load(mass, c);
                     // (s − a)·(s − b) < 0: the sink lies inside the sphere on the diameter ab
-                    let mb_force = sinks_near.iter().fold(mb, |m, sa| {
-                        let s_b = std::array::from_fn(|k| sa[k] + d[k]);
-                        L::select(dot(*sa, s_b).lt(L::splat(0.0)), L::splat(0.0), m)
-                    });
+                    let mb_force = if !SINKS || sinks_near.is_empty() {
+                        mb
+                    } else {
+                        sinks_near.iter().fold(mb, |m, sa| {
+                            let s_b = std::array::from_fn(|k| sa[k] + d[k]);
+                            L::select(dot(*sa, s_b).lt(L::splat(0.0)), L::splat(0.0), m)
+                        })
+                    };
                     let v_sig = match (&magnetic, &a_mag) {
                         (Some((side, _, terms)), Some(a_m)) => {
                             let b_m = MhdSide {

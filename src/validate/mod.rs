@@ -67,7 +67,10 @@ impl Report {
                 } else {
                     format!("{:.5}", c.value)
                 };
-                format!("{verdict} {:<48} {value:>12}   target {}\n", c.name, c.target)
+                format!(
+                    "{verdict} {:<48} {value:>12}   target {}\n",
+                    c.name, c.target
+                )
             })
             .collect()
     }
