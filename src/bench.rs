@@ -184,6 +184,9 @@ pub struct GravityTiming {
     /// direct summation for all N, extrapolated from `sampled` targets
     pub direct_s: f64,
     pub sampled: usize,
+    /// softened pairs and multipole nodes evaluated per particle (SIMD lanes, padding included)
+    pub pairs_per_particle: f64,
+    pub nodes_per_particle: f64,
 }
 
 /// Times the gravity pass on random uniform spheres of each size in `ns` (medians of
@@ -199,11 +202,13 @@ pub fn gravity(ns: &[usize], repeats: usize) -> Result<Vec<GravityTiming>> {
         let prm = GravityParams::default();
         let domain = sim.params.domain;
         let mut times = Vec::new();
+        let mut stats = Default::default();
         for _ in 0..repeats.max(1) {
             let t0 = Instant::now();
-            compute_gravity::<Simd>(&mut sim.parts, &tree, &domain, &prm);
+            stats = compute_gravity::<Simd>(&mut sim.parts, &tree, &domain, &prm);
             times.push(t0.elapsed().as_secs_f64());
         }
+        let stats: crate::gravity::GravityStats = stats;
         let sampled = n.min(2000);
         let targets: Vec<usize> = (0..n).step_by(n / sampled).take(sampled).collect();
         let t0 = Instant::now();
@@ -214,6 +219,8 @@ pub fn gravity(ns: &[usize], repeats: usize) -> Result<Vec<GravityTiming>> {
             tree_s: median(times),
             direct_s,
             sampled: targets.len(),
+            pairs_per_particle: stats.pairs as f64 / n as f64,
+            nodes_per_particle: stats.nodes as f64 / n as f64,
         });
     }
     Ok(out)
@@ -226,18 +233,20 @@ pub fn render_gravity(rows: &[GravityTiming]) -> String {
         "tree gravity (θ = 0.5, octupole, random uniform sphere): {threads} threads, {}\n",
         cpu_model()
     );
-    s += "         N    tree [s]   µs/particle   / log2 N   direct [s] (extrapolated)   speed-up\n";
+    s += "         N    tree [s]   µs/particle   / log2 N   direct [s] (extrapolated)   speed-up   pairs, nodes per particle\n";
     for r in rows {
         let per = 1e6 * r.tree_s / r.n as f64;
         s += &format!(
-            "{:>10} {:>11.4} {:>13.3} {:>10.4} {:>12.3} ({} targets) {:>10.1}\n",
+            "{:>10} {:>11.4} {:>13.3} {:>10.4} {:>12.3} ({} targets) {:>10.1}   {:.0}, {:.0}\n",
             r.n,
             r.tree_s,
             per,
             per / (r.n as f64).log2(),
             r.direct_s,
             r.sampled,
-            r.direct_s / r.tree_s
+            r.direct_s / r.tree_s,
+            r.pairs_per_particle,
+            r.nodes_per_particle
         );
     }
     for r in rows {

@@ -181,10 +181,58 @@ pub fn rkf_step(
         })
         .collect();
     let dt_min = p.dt.par_iter().cloned().reduce(|| f64::INFINITY, f64::min);
-    Ok(dt_min
-        .min(sink_step(p, prm, &s, dt))
-        .min(2.0 * dt)
-        .min(ip.dt_max))
+    Ok(dt_min.min(sink_step(p, prm, &s, dt)))
+}
+
+/// The deepest step bin: steps down to dt_max/2^30.
+pub const MAX_BIN: u32 = 30;
+
+/// The bin of a step (spec §11): the smallest n with dt_max/2^n ≤ dt, i.e. the longest bin
+/// step that does not exceed dt; 0 for dt ≥ dt_max, [`MAX_BIN`] for dt too small (or 0).
+pub fn bin_of(dt: f64, dt_max: f64) -> u32 {
+    if dt >= dt_max {
+        return 0;
+    }
+    if dt.is_nan() || dt <= 0.0 {
+        return MAX_BIN;
+    }
+    let n = (dt_max / dt).log2().ceil().clamp(0.0, MAX_BIN as f64) as u32;
+    // guard the rounding of log2 next to powers of two
+    if n > 0 && bin_step(n - 1, dt_max) <= dt {
+        n - 1
+    } else {
+        n
+    }
+}
+
+/// The step of bin n: dt_max/2^n.
+pub fn bin_step(n: u32, dt_max: f64) -> f64 {
+    dt_max / (1u64 << n.min(MAX_BIN)) as f64
+}
+
+/// The next step from the criteria's `wanted` after a step of `dt` that ended at `t`:
+/// without bins, min(wanted, 2 dt, dt_max); with sphNG's bins (spec §11), the largest bin
+/// step ≤ wanted when wanted < 0.97 dt, twice dt when wanted ≥ 2 dt and t is a multiple of
+/// 2 dt, else dt again.
+pub fn next_step(prm: &RunParams, dt: f64, wanted: f64, t: f64) -> f64 {
+    let dt_max = prm.integrator.dt_max;
+    if !prm.integrator.step_bins {
+        return wanted.min(2.0 * dt).min(dt_max);
+    }
+    let dt = bin_step(bin_of(dt, dt_max), dt_max);
+    if wanted < 0.97 * dt {
+        bin_step(bin_of(wanted, dt_max), dt_max)
+    } else if wanted >= 2.0 * dt && dt < dt_max && synchronised(t, 2.0 * dt) {
+        2.0 * dt
+    } else {
+        dt
+    }
+}
+
+/// Whether t is a whole multiple of `step` (to round-off).
+fn synchronised(t: f64, step: f64) -> bool {
+    let k = (t / step).round();
+    (t - k * step).abs() <= 1e-9 * step
 }
 
 /// The sinks' step from the same error estimate at their own tolerance (sphNG: 1e-9).
@@ -266,5 +314,34 @@ pub fn initial_step(p: &Particles, prm: &RunParams) -> f64 {
     } else {
         dt
     };
-    dt.min(ip.dt_max)
+    let dt = dt.min(ip.dt_max);
+    if ip.step_bins {
+        bin_step(bin_of(dt, ip.dt_max), ip.dt_max)
+    } else {
+        dt
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! U10 of tests.md.
+    use super::*;
+
+    #[test]
+    fn u10_bins_of_the_block_steps() {
+        let dt_max = 2.0 * std::f64::consts::PI / 16.0;
+        for n in 0..MAX_BIN {
+            assert_eq!(bin_of(bin_step(n, dt_max), dt_max), n);
+            // anything between two bin steps falls in the longer bin below it
+            assert_eq!(bin_of(0.75 * bin_step(n, dt_max), dt_max), n + 1);
+        }
+        assert_eq!(bin_of(1e300, dt_max), 0);
+        assert_eq!(bin_of(0.0, dt_max), MAX_BIN);
+        assert_eq!(bin_of(1e-300, dt_max), MAX_BIN);
+        // another dt_max keeps the step's fraction of it
+        for n in 0..20 {
+            let frac = bin_step(n, dt_max) / dt_max;
+            assert_eq!(bin_of(frac * 3.0, 3.0), n);
+        }
+    }
 }

@@ -125,6 +125,10 @@ pub struct IntegratorParams {
     pub dt_max: f64,
     /// first step [code units]; 0 lets the Courant and force criteria choose it
     pub dt_initial: f64,
+    /// sphNG's step bins: steps are dt_max/2^n, halved (to the bin the criteria ask for) at
+    /// any step and doubled (one bin) only when the time is a multiple of the doubled step
+    #[serde(default)]
+    pub step_bins: bool,
 }
 
 /// `mhd.psi_form`: the evolved cleaning variable (spec §7).

@@ -7,7 +7,7 @@ use crate::error::{Error, Result};
 use crate::evlog::{EvLog, ACCRETION_COLUMNS, COLUMNS, SINK_COLUMNS};
 use crate::force::{compute_forces, ForceStats};
 use crate::gravity::compute_gravity;
-use crate::integrator::{initial_step, rkf_step};
+use crate::integrator::{initial_step, next_step, rkf_step};
 use crate::magnetic::compute_field_gradients;
 use crate::morton;
 use crate::params::{Domain, RunParams};
@@ -203,7 +203,8 @@ impl Simulation {
             last_stats = evaluate(tree, p, params, kernels, counters)?;
             Ok(())
         };
-        let dt_next = rkf_step(&mut self.parts, &self.params, dt, &mut eval)?;
+        let wanted = rkf_step(&mut self.parts, &self.params, dt, &mut eval)?;
+        let dt_next = next_step(&self.params, dt, wanted, self.state.time + dt);
         // a step that no longer advances the time is a stalled run, not a slow one
         let floor = MIN_STEP_FRACTION * self.params.run.t_end.max(self.state.time);
         if dt_next.is_nan() || dt_next <= floor {

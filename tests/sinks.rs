@@ -321,3 +321,87 @@ fn a_sink_between_two_particles_switches_off_their_pressure_force() {
         std::array::from_fn(|k| (0..p.len()).map(|i| p.mass[i] * p.acc[k][i]).sum());
     assert!(total.iter().all(|t| t.abs() < 1e-15), "momentum {total:?}");
 }
+
+/// S4: a test particle (a sink of mass 1e-6) on a Kepler orbit about a sink of mass 1
+/// (a = 1, GM = 1, period 2π, as the reference emulation), RKF1(2) with
+/// sphNG's step bins (Δt_max = 2π/16) and error control at tolerance `tol`, for 10 orbits:
+/// (|ΔE/E|, |ΔL/L|, steps per orbit).
+fn kepler(e: f64, tol: f64) -> (f64, f64, f64) {
+    use lodestar::diagnostics::totals;
+    let mut params = gravity_params("kepler", lodestar::params::EosKind::Isothermal, 1.0, 1.0);
+    let period = 2.0 * std::f64::consts::PI;
+    params.integrator.dt_max = period / 16.0;
+    params.integrator.step_bins = true;
+    params.integrator.dt_initial = period / 16.0 / 1024.0;
+    params.sinks = Some(SinkParams {
+        create: false,
+        rho_crit: 1e30,
+        r_acc: 1e-6,
+        r_crit: 1e-6,
+        h_soft: 0.0,
+        tol,
+    });
+    let mut p = Particles::default();
+    // at pericentre: separation 1 − e, relative speed sqrt((1 + e)/(1 − e)), centre of
+    // mass at rest at the origin
+    let (r, v) = (1.0 - e, ((1.0 + e) / (1.0 - e)).sqrt());
+    let m = 1e-6;
+    let f = m / (1.0 + m);
+    p.sinks.push(
+        0,
+        1.0,
+        [-f * r, 0.0, 0.0],
+        [0.0, -f * v, 0.0],
+        1e-6,
+        0.0,
+        0.0,
+    );
+    p.sinks.push(
+        1,
+        m,
+        [(1.0 - f) * r, 0.0, 0.0],
+        [0.0, (1.0 - f) * v, 0.0],
+        1e-6,
+        0.0,
+        0.0,
+    );
+    let mut sim = Simulation::new(p, params, IntegratorState::START);
+    sim.evaluate().unwrap();
+    let t0 = totals(&sim.parts, &sim.params);
+    sim.advance_to(10.0 * period).unwrap();
+    let t1 = totals(&sim.parts, &sim.params);
+    let energy = |t: &lodestar::diagnostics::Totals| t.ekin + t.epot;
+    (
+        ((energy(&t1) - energy(&t0)) / energy(&t0)).abs(),
+        ((t1.angular_momentum[2] - t0.angular_momentum[2]) / t0.angular_momentum[2]).abs(),
+        sim.state.step as f64 / 10.0,
+    )
+}
+
+#[test]
+fn s4_kepler_orbit_drifts_as_the_sphng_scheme() {
+    // tests.md S4 reference (emulated sphNG): e, tol, |ΔE/E|, |ΔL/L|, steps per orbit
+    let table = [
+        (0.0, 1e-5, 2.4e-2, 1.2e-2, 128.0),
+        (0.0, 1e-7, 3.0e-3, 1.5e-3, 1024.0),
+        (0.0, 1e-9, 2.1e-4, 1.0e-4, 15856.0),
+        (0.5, 1e-5, 2.9e-2, 1.6e-2, 146.0),
+        (0.5, 1e-7, 2.2e-3, 9.2e-4, 2504.0),
+        (0.5, 1e-9, 2.3e-4, 8.0e-5, 30148.0),
+    ];
+    let within_2x = |x: f64, reference: f64| x <= 2.0 * reference && x >= 0.5 * reference;
+    let mut last = (f64::INFINITY, f64::INFINITY);
+    for (e, tol, de, dl, steps) in table {
+        let (me, ml, ms) = kepler(e, tol);
+        println!("e {e}, tol {tol:e}: |ΔE/E| {me:.2e} (ref {de:.1e}), |ΔL/L| {ml:.2e} (ref {dl:.1e}), steps/orbit {ms:.0} (ref {steps})");
+        assert!(within_2x(me, de) && within_2x(ml, dl) && within_2x(ms, steps));
+        if tol == 1e-5 {
+            last = (f64::INFINITY, f64::INFINITY);
+        }
+        assert!(
+            me < last.0 && ml < last.1,
+            "the drift shrinks with the tolerance"
+        );
+        last = (me, ml);
+    }
+}

@@ -76,6 +76,7 @@ pub fn gravity_params(problem: &str, eos: EosKind, t_end: f64, dt_out: f64) -> R
             c_force: 0.3,
             dt_max: t_end.min(dt_out),
             dt_initial: 0.0,
+            step_bins: false,
         },
         mhd: None,
         gravity: Some(GravityParams::default()),

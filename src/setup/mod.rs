@@ -60,6 +60,7 @@ pub fn adiabatic_params(
             c_force: 0.3,
             dt_max: t_end.min(dt_out),
             dt_initial: 0.0,
+            step_bins: false,
         },
         mhd: None,
         gravity: None,
