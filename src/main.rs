@@ -226,6 +226,27 @@ enum Problem {
         #[arg(long)]
         force: bool,
     },
+    /// The paper's magnetised, differentially rotating cylinder around a sink (§4.1;
+    /// tests.md P1): 8000 particles, t = 10
+    Cylinder {
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "8000", value_parser = parse_count)]
+        n: usize,
+        #[arg(long, value_enum, default_value = "omega-r2")]
+        rotation: sg::RotationLaw,
+        /// plasma β = 2ρc²/B²
+        #[arg(long, default_value_t = 8.4)]
+        beta: f64,
+        #[arg(long, default_value_t = 10.0)]
+        t_end: f64,
+        #[arg(long, default_value_t = 0.5)]
+        dt_out: f64,
+        #[arg(long, default_value = "average-h", value_parser = clap::value_parser!(Formalism))]
+        formalism: Formalism,
+        #[arg(long)]
+        force: bool,
+    },
     /// A sink at the centre of a cold sphere that falls onto it (accretion in a run)
     SinkAccretion {
         #[arg(long)]
@@ -400,6 +421,20 @@ fn execute(cli: Cli) -> Result<()> {
                     out,
                     force,
                     sg::boss_bodenheimer(n, lattice, amplitude, t_end, dt_out)?,
+                ),
+                Problem::Cylinder {
+                    out,
+                    n,
+                    rotation,
+                    beta,
+                    t_end,
+                    dt_out,
+                    formalism,
+                    force,
+                } => (
+                    out,
+                    force,
+                    sg::cylinder(n, rotation, beta, t_end, dt_out, formalism)?,
                 ),
                 Problem::SinkAccretion {
                     out,

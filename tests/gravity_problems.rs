@@ -73,3 +73,42 @@ fn h5_boss_bodenheimer_setup_has_the_published_energy_ratios() {
     println!("m = 2 amplitude {:.4}", 2.0 * mean_cos);
     assert!((2.0 * mean_cos - 0.1).abs() < 0.005);
 }
+
+/// P1 setup (tests.md): the cylinder's mass 1 around a sink of 10, v_φ = π/R, β = 8.4 with
+/// B0 = 3.50e-3 along z, E_kin = 0.917 (0.788 for v = π/R²), and the total energy ≈ −2.63
+/// (thermal energy 0.015 excluded). E_mag = ½B0² Σ m/ρ is 16% above the continuum 1.19e-3:
+/// particles on the annulus's free surfaces have low SPH densities.
+#[test]
+fn p1_cylinder_setup_has_the_derived_values() {
+    use lodestar::diagnostics::totals;
+    use lodestar::params::Formalism;
+    use lodestar::setup::gravity::{cylinder, RotationLaw};
+    use lodestar::simulation::Simulation;
+    use lodestar::snapshot::IntegratorState;
+    // v = π/R² (0.788 in the continuum) is printed, not asserted: its energy sits at the
+    // inner edge R = 0.5, which a lattice of spacing 0.29 samples only coarsely (0.753)
+    for (law, ekin) in [(RotationLaw::OmegaR2, 0.917), (RotationLaw::VR2, f64::NAN)] {
+        let (p, params) = cylinder(8000, law, 8.4, 10.0, 0.5, Formalism::AverageH).unwrap();
+        let mut sim = Simulation::new(p, params, IntegratorState::START);
+        sim.init_field().unwrap();
+        sim.evaluate().unwrap();
+        let t = totals(&sim.parts, &sim.params);
+        let b0 = sim.parts.bfield[2][0];
+        let gas: f64 = sim.parts.mass.iter().sum();
+        println!("{law:?}: N {}, gas {gas:.4}, B0 {b0:.4e}, ekin {:.4}, emag {:.3e}, epot {:.4}, etot − etherm {:.4}", sim.parts.len(), t.ekin, t.emag, t.epot, t.etot - t.etherm);
+        assert!((gas - 1.0).abs() < 1e-12 && sim.parts.sinks.mass[0] == 10.0);
+        assert!((b0 / 3.50e-3 - 1.0).abs() < 0.02, "B0 = {b0}");
+        assert!(
+            ekin.is_nan() || (t.ekin / ekin - 1.0).abs() < 0.01,
+            "E_kin = {}",
+            t.ekin
+        );
+        if law == RotationLaw::OmegaR2 {
+            assert!(
+                (t.etot - t.etherm + 2.63).abs() < 0.03,
+                "E_tot = {}",
+                t.etot - t.etherm
+            );
+        }
+    }
+}

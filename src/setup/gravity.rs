@@ -284,3 +284,98 @@ pub fn sink_accretion(
     });
     Ok((p, params))
 }
+
+/// `cylinder --rotation`: the cylinder's rotation law (tests.md P1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum RotationLaw {
+    /// Ω ∝ R⁻², v_φ = π/R (period 2 at R = 1; sphNG's "omega ~ 1/r^2")
+    OmegaR2,
+    /// v_φ ∝ R⁻², v_φ = π/R² (the literal reading of the paper)
+    VR2,
+}
+
+/// The paper's magnetised cylinder (§4.1; tests.md P1): an annulus 0.5 < R < 5, |z| < 1.25,
+/// of mass 1 in `n` particles (cubic lattice) around a sink of mass 10 with r_acc = 0.3, in a
+/// periodic box [−6, 6]² × [−3, 3]; v_φ from `rotation` (period 2 at R = 1), isothermal
+/// c_s = 0.1, B = B0 ẑ with plasma β = 2ρc²/B0² = `beta` (8.4), self-gravity, the paper's
+/// MHD settings in `formalism`.
+pub fn cylinder(
+    n: usize,
+    rotation: RotationLaw,
+    beta: f64,
+    t_end: f64,
+    dt_out: f64,
+    formalism: crate::params::Formalism,
+) -> Result<(Particles, RunParams)> {
+    check_n(n)?;
+    if !(beta > 0.0 && beta.is_finite()) {
+        return Err(Error::param(
+            "--beta",
+            format!("must be positive, got {beta}"),
+        ));
+    }
+    let (r_in, r_out, half_height) = (0.5, 5.0, 1.25);
+    let volume = std::f64::consts::PI * (r_out * r_out - r_in * r_in) * 2.0 * half_height;
+    let c_s: f64 = 0.1;
+    let u = 1.5 * c_s * c_s;
+    let in_annulus =
+        |x: [f64; 3]| (r_in..r_out).contains(&x[0].hypot(x[1])) && x[2].abs() < half_height;
+    // a lattice over the whole box, cut to the annulus: the box's rows fit the spacing to
+    // within a per cent, and nothing is stretched to the annulus's own size
+    let dx = (volume / n as f64).cbrt();
+    let domain = Domain {
+        periodic: true,
+        min: [-6.0, -6.0, -3.0],
+        max: [6.0, 6.0, 3.0],
+    };
+    let mut cube = Particles::default();
+    fill_lattice(
+        &mut cube,
+        Lattice::Cubic,
+        domain.min,
+        domain.max,
+        dx,
+        1.0,
+        |_| ([0.0; 3], u),
+    );
+    let mut p = Particles::with_capacity(n);
+    for i in 0..cube.len() {
+        let x = [cube.pos[0][i], cube.pos[1][i], cube.pos[2][i]];
+        let r = x[0].hypot(x[1]);
+        if in_annulus(x) {
+            let v_phi = match rotation {
+                RotationLaw::OmegaR2 => std::f64::consts::PI / r,
+                RotationLaw::VR2 => std::f64::consts::PI / (r * r),
+            };
+            let v = [-v_phi * x[1] / r, v_phi * x[0] / r, 0.0];
+            let id = p.len() as u64;
+            p.push(id, 1.0, x, v, u, cube.h[i]);
+        }
+    }
+    let m = 1.0 / p.len() as f64;
+    p.mass.fill(m);
+    // β from the mean density M/V = 5.144e-3 (tests.md P1)
+    let rho = 1.0 / volume;
+    let b0 = (2.0 * rho * c_s * c_s / beta).sqrt();
+    p.enable_mhd();
+    p.bfield[2].fill(b0);
+    p.sinks.push(0, 10.0, [0.0; 3], [0.0; 3], 0.3, 0.0, 0.0);
+    let mut params = gravity_params("cylinder", EosKind::Isothermal, t_end, dt_out);
+    params.domain = domain;
+    params.mhd = Some(crate::params::MhdParams::paper(formalism));
+    // the box is barely wider than the annulus: with the minimum image its far side would
+    // attract the near side's image; the cylinder is an isolated system in a periodic box
+    params.gravity = Some(GravityParams {
+        boundary: crate::params::GravityBoundary::Isolated,
+        ..GravityParams::default()
+    });
+    params.sinks = Some(SinkParams {
+        create: false,
+        rho_crit: 1e30,
+        r_acc: 0.3,
+        r_crit: 0.3,
+        h_soft: 0.0,
+        tol: 1e-9,
+    });
+    Ok((p, params))
+}
