@@ -156,113 +156,65 @@ enum Problem {
         #[arg(long = "static")]
         at_rest: bool,
     },
-    /// Random uniform sphere, R = M = G = 1, cold (tests.md G1)
+    /// Random uniform sphere, R = M = G = 1, cold (tests.md G1; default --n 1000, t 1)
     GravitySphere {
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long, default_value = "1000", value_parser = parse_count)]
-        n: usize,
+        #[command(flatten)]
+        args: GravityArgs,
         #[arg(long, default_value_t = 7)]
         seed: u64,
-        #[arg(long, default_value_t = 1.0)]
-        t_end: f64,
-        #[arg(long, default_value_t = 0.1)]
-        dt_out: f64,
-        #[arg(long)]
-        force: bool,
     },
     /// Pressure-free collapse of a uniform sphere, R = M = G = 1, t_ff = 1.1107 (tests.md
-    /// H4); with --rho-crit a sink forms at that density (S3)
+    /// H4; default --n 10000, t 1); with --rho-crit a sink forms at that density (S3)
     Freefall {
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long, default_value = "10000", value_parser = parse_count)]
-        n: usize,
+        #[command(flatten)]
+        args: GravityArgs,
         #[arg(long, value_enum, default_value = "cubic")]
         lattice: setup::Lattice,
         /// sink creation density in units of the initial density (S3: 1e4)
         #[arg(long)]
         rho_crit: Option<f64>,
-        #[arg(long, default_value_t = 1.0)]
-        t_end: f64,
-        #[arg(long, default_value_t = 0.1)]
-        dt_out: f64,
-        #[arg(long)]
-        force: bool,
     },
-    /// Evrard (1988) adiabatic collapse, ρ ∝ 1/r, u = 0.05 (tests.md H3)
+    /// Evrard (1988) adiabatic collapse, ρ ∝ 1/r, u = 0.05 (tests.md H3; default --n 10000,
+    /// t 3)
     Evrard {
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long, default_value = "10000", value_parser = parse_count)]
-        n: usize,
+        #[command(flatten)]
+        args: GravityArgs,
         #[arg(long, value_enum, default_value = "cubic")]
         lattice: setup::Lattice,
-        #[arg(long, default_value_t = 3.0)]
-        t_end: f64,
-        #[arg(long, default_value_t = 0.1)]
-        dt_out: f64,
-        #[arg(long)]
-        force: bool,
     },
     /// Boss–Bodenheimer rotating isothermal cloud with an m = 2 perturbation (tests.md H5;
-    /// times in units of t_ff)
+    /// default --n 10000; times in units of t_ff, default t 1.3)
     BossBodenheimer {
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long, default_value = "10000", value_parser = parse_count)]
-        n: usize,
+        #[command(flatten)]
+        args: GravityArgs,
         #[arg(long, value_enum, default_value = "cubic")]
         lattice: setup::Lattice,
         /// amplitude A of ρ ∝ 1 + A cos 2φ
         #[arg(long, default_value_t = 0.1)]
         amplitude: f64,
-        /// end time [t_ff]
-        #[arg(long, default_value_t = 1.3)]
-        t_end: f64,
-        /// snapshot interval [t_ff]
-        #[arg(long, default_value_t = 0.1)]
-        dt_out: f64,
-        #[arg(long)]
-        force: bool,
     },
     /// The paper's magnetised, differentially rotating cylinder around a sink (§4.1;
-    /// tests.md P1): 8000 particles, t = 10
+    /// tests.md P1; default --n 8000, t 10)
     Cylinder {
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long, default_value = "8000", value_parser = parse_count)]
-        n: usize,
+        #[command(flatten)]
+        args: GravityArgs,
         #[arg(long, value_enum, default_value = "omega-r2")]
         rotation: sg::RotationLaw,
         /// plasma β = 2ρc²/B²
         #[arg(long, default_value_t = 8.4)]
         beta: f64,
-        #[arg(long, default_value_t = 10.0)]
-        t_end: f64,
-        #[arg(long, default_value_t = 0.5)]
-        dt_out: f64,
         #[arg(long, default_value = "average-h", value_parser = clap::value_parser!(Formalism))]
         formalism: Formalism,
-        #[arg(long)]
-        force: bool,
     },
-    /// A sink at the centre of a cold sphere that falls onto it (accretion in a run)
+    /// A sink at the centre of a cold sphere that falls onto it (accretion in a run;
+    /// default --n 4000, t 1)
     SinkAccretion {
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long, default_value = "4000", value_parser = parse_count)]
-        n: usize,
+        #[command(flatten)]
+        args: GravityArgs,
         #[arg(long, default_value_t = 1.0)]
         sink_mass: f64,
         #[arg(long, default_value_t = 0.1)]
         r_acc: f64,
-        #[arg(long, default_value_t = 1.0)]
-        t_end: f64,
-        #[arg(long, default_value_t = 0.1)]
-        dt_out: f64,
-        #[arg(long)]
-        force: bool,
     },
     /// Uniform periodic lattice with a smooth velocity field (benchmarks)
     Lattice {
@@ -304,6 +256,41 @@ struct MhdArgs {
     /// overwrite an existing run in --out
     #[arg(long)]
     force: bool,
+}
+
+/// Options every self-gravity problem takes; the defaults are per problem (its help says).
+#[derive(clap::Args)]
+struct GravityArgs {
+    #[arg(long)]
+    out: PathBuf,
+    /// number of particles (accepts 1e4)
+    #[arg(long, value_parser = parse_count)]
+    n: Option<usize>,
+    #[arg(long)]
+    t_end: Option<f64>,
+    /// snapshot interval (default: t_end/10; /30 evrard, /13 boss-bodenheimer, /20 cylinder)
+    #[arg(long)]
+    dt_out: Option<f64>,
+    /// overwrite an existing run in --out
+    #[arg(long)]
+    force: bool,
+}
+
+/// A gravity problem made with `make(n, t_end, dt_out)` from its options and defaults.
+fn gravity_setup(
+    a: GravityArgs,
+    n: usize,
+    t_end: f64,
+    out_per_run: f64,
+    make: impl FnOnce(usize, f64, f64) -> Result<(Particles, RunParams)>,
+) -> Result<(PathBuf, bool, (Particles, RunParams))> {
+    let t_end = a.t_end.unwrap_or(t_end);
+    let made = make(
+        a.n.unwrap_or(n),
+        t_end,
+        a.dt_out.unwrap_or(t_end / out_per_run),
+    )?;
+    Ok((a.out, a.force, made))
 }
 
 fn mhd_setup(
@@ -380,75 +367,45 @@ fn execute(cli: Cli) -> Result<()> {
                     dt_out,
                     force,
                 } => (out, force, setup::lattice(nx, mhd, t_end, dt_out)?),
-                Problem::GravitySphere {
-                    out,
-                    n,
-                    seed,
-                    t_end,
-                    dt_out,
-                    force,
-                } => (out, force, sg::gravity_sphere(n, seed, t_end, dt_out)?),
+                Problem::GravitySphere { args, seed } => {
+                    gravity_setup(args, 1000, 1.0, 10.0, |n, t, dt| {
+                        sg::gravity_sphere(n, seed, t, dt)
+                    })?
+                }
                 Problem::Freefall {
-                    out,
-                    n,
+                    args,
                     lattice,
                     rho_crit,
-                    t_end,
-                    dt_out,
-                    force,
-                } => (
-                    out,
-                    force,
-                    sg::freefall(n, lattice, rho_crit, t_end, dt_out)?,
-                ),
-                Problem::Evrard {
-                    out,
-                    n,
-                    lattice,
-                    t_end,
-                    dt_out,
-                    force,
-                } => (out, force, sg::evrard(n, lattice, t_end, dt_out)?),
+                } => gravity_setup(args, 10_000, 1.0, 10.0, |n, t, dt| {
+                    sg::freefall(n, lattice, rho_crit, t, dt)
+                })?,
+                Problem::Evrard { args, lattice } => {
+                    gravity_setup(args, 10_000, 3.0, 30.0, |n, t, dt| {
+                        sg::evrard(n, lattice, t, dt)
+                    })?
+                }
                 Problem::BossBodenheimer {
-                    out,
-                    n,
+                    args,
                     lattice,
                     amplitude,
-                    t_end,
-                    dt_out,
-                    force,
-                } => (
-                    out,
-                    force,
-                    sg::boss_bodenheimer(n, lattice, amplitude, t_end, dt_out)?,
-                ),
+                } => gravity_setup(args, 10_000, 1.3, 13.0, |n, t, dt| {
+                    sg::boss_bodenheimer(n, lattice, amplitude, t, dt)
+                })?,
                 Problem::Cylinder {
-                    out,
-                    n,
+                    args,
                     rotation,
                     beta,
-                    t_end,
-                    dt_out,
                     formalism,
-                    force,
-                } => (
-                    out,
-                    force,
-                    sg::cylinder(n, rotation, beta, t_end, dt_out, formalism)?,
-                ),
+                } => gravity_setup(args, 8000, 10.0, 20.0, |n, t, dt| {
+                    sg::cylinder(n, rotation, beta, t, dt, formalism)
+                })?,
                 Problem::SinkAccretion {
-                    out,
-                    n,
+                    args,
                     sink_mass,
                     r_acc,
-                    t_end,
-                    dt_out,
-                    force,
-                } => (
-                    out,
-                    force,
-                    sg::sink_accretion(n, sink_mass, r_acc, t_end, dt_out)?,
-                ),
+                } => gravity_setup(args, 4000, 1.0, 10.0, |n, t, dt| {
+                    sg::sink_accretion(n, sink_mass, r_acc, t, dt)
+                })?,
                 Problem::Briowu(a) => mhd_setup(a, 256, 0.1, CP, mhd::briowu)?,
                 Problem::RyuJones2a(a) => mhd_setup(a, 256, 0.2, CP, mhd::ryu_jones_2a)?,
                 Problem::Alfven(a) => mhd_setup(a, 32, 1.0, CUBIC, mhd::alfven)?,

@@ -3,10 +3,7 @@
 
 use super::{fill_lattice, Lattice, HFACT};
 use crate::error::{Error, Result};
-use crate::params::{
-    Conductivity, DensityParams, Domain, EosKind, EosParams, GravityParams, IntegratorParams,
-    RunParams, RunSection, SinkParams, Viscosity,
-};
+use crate::params::{Domain, EosKind, GravityParams, RunParams, SinkParams, Viscosity};
 use crate::particles::Particles;
 use crate::units::Units;
 
@@ -42,46 +39,16 @@ fn open_domain(r: f64) -> Domain {
     }
 }
 
-/// Parameters of a self-gravitating sphere in code units G = M = R = 1.
+/// Parameters of a self-gravitating sphere in code units G = M = R = 1: those of the
+/// verification problems with the given equation of state, the Morris & Monaghan switch on,
+/// no conductivity, open space and self-gravity.
 pub fn gravity_params(problem: &str, eos: EosKind, t_end: f64, dt_out: f64) -> RunParams {
-    RunParams {
-        run: RunSection {
-            problem: problem.to_string(),
-            t_end,
-            dt_out,
-            dt_log: 0.0,
-        },
-        units: Units::DIMENSIONLESS,
-        domain: open_domain(1.0),
-        eos: EosParams {
-            kind: eos,
-            gamma: 5.0 / 3.0,
-            rho_c1: 0.0,
-            rho_c2: 0.0,
-        },
-        viscosity: Viscosity {
-            switch: true,
-            alpha: 1.0,
-            alpha_min: 0.1,
-            alpha_max: 1.0,
-        },
-        conductivity: Conductivity { alpha_u: 0.0 },
-        density: DensityParams {
-            hfact: HFACT,
-            tol: 1e-4,
-        },
-        integrator: IntegratorParams {
-            tol: 1e-5,
-            c_courant: 0.3,
-            c_force: 0.3,
-            dt_max: t_end.min(dt_out),
-            dt_initial: 0.0,
-            step_bins: false,
-        },
-        mhd: None,
-        gravity: Some(GravityParams::default()),
-        sinks: None,
-    }
+    let mut prm = super::adiabatic_params(problem, 5.0 / 3.0, open_domain(1.0), t_end, dt_out);
+    prm.eos.kind = eos;
+    prm.viscosity.switch = true;
+    prm.conductivity.alpha_u = 0.0;
+    prm.gravity = Some(GravityParams::default());
+    prm
 }
 
 fn check_n(n: usize) -> Result<()> {
