@@ -203,6 +203,9 @@ enum Problem {
         /// plasma β = 2ρc²/B²
         #[arg(long, default_value_t = 8.4)]
         beta: f64,
+        /// gas denser than this [code units] forms new sinks (default: none form)
+        #[arg(long)]
+        rho_crit: Option<f64>,
         #[arg(long, default_value = "average-h", value_parser = clap::value_parser!(Formalism))]
         formalism: Formalism,
     },
@@ -395,9 +398,10 @@ fn execute(cli: Cli) -> Result<()> {
                     args,
                     rotation,
                     beta,
+                    rho_crit,
                     formalism,
                 } => gravity_setup(args, 8000, 10.0, 20.0, |n, t, dt| {
-                    sg::cylinder(n, rotation, beta, t, dt, formalism)
+                    sg::cylinder(n, rotation, beta, rho_crit, t, dt, formalism)
                 })?,
                 Problem::SinkAccretion {
                     args,

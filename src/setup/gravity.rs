@@ -265,11 +265,14 @@ pub enum RotationLaw {
 /// of mass 1 in `n` particles (cubic lattice) around a sink of mass 10 with r_acc = 0.3, in a
 /// periodic box [−6, 6]² × [−3, 3]; v_φ from `rotation` (period 2 at R = 1), isothermal
 /// c_s = 0.1, B = B0 ẑ with plasma β = 2ρc²/B0² = `beta` (8.4), self-gravity, the paper's
-/// MHD settings in `formalism`.
+/// MHD settings in `formalism`. With `rho_crit` (code units) gas denser than that forms new
+/// sinks (r_acc = 2h there), as a self-gravitating clump otherwise collapses without end.
+#[allow(clippy::too_many_arguments)]
 pub fn cylinder(
     n: usize,
     rotation: RotationLaw,
     beta: f64,
+    rho_crit: Option<f64>,
     t_end: f64,
     dt_out: f64,
     formalism: crate::params::Formalism,
@@ -336,13 +339,26 @@ pub fn cylinder(
         boundary: crate::params::GravityBoundary::Isolated,
         ..GravityParams::default()
     });
-    params.sinks = Some(SinkParams {
-        create: false,
-        rho_crit: 1e30,
-        r_acc: 0.3,
-        r_crit: 0.3,
-        h_soft: 0.0,
-        tol: 1e-9,
+    params.sinks = Some(match rho_crit {
+        Some(rho_crit) => {
+            let r_acc = 2.01 * HFACT * (m / rho_crit).cbrt();
+            SinkParams {
+                create: true,
+                rho_crit,
+                r_acc,
+                r_crit: 5.0 * r_acc,
+                h_soft: 0.0,
+                tol: 1e-9,
+            }
+        }
+        None => SinkParams {
+            create: false,
+            rho_crit: 1e30,
+            r_acc: 0.3,
+            r_crit: 0.3,
+            h_soft: 0.0,
+            tol: 1e-9,
+        },
     });
     Ok((p, params))
 }
