@@ -9,11 +9,11 @@
 
 use crate::params::{Domain, GravityBoundary, GravityParams};
 use crate::particles::Particles;
-use crate::tree::{wrap, Moments, Tree};
+use crate::tree::{wrap, Tree};
 use bumpalo::collections::Vec as BVec;
 use bumpalo::Bump;
 use lodestar_kernels::gravity::{
-    node_far_field, softened_pair, GravityAcc, NodeSide, SofteningSide,
+    node_far_field, softened_pair, GravityAcc, Moments, NodeSide, SofteningSide,
 };
 use lodestar_kernels::{min_image, Lane};
 use rayon::prelude::*;
@@ -83,8 +83,7 @@ pub fn compute_gravity<L: Lane>(
 
 /// Largest number of particles that share one gravity walk. The criterion is applied to the
 /// walk's whole box, so smaller walks open fewer nodes per particle but walk more often.
-pub const WALK_SIZE: usize = GRAVITY_WALK;
-const GRAVITY_WALK: usize = 32;
+pub const WALK_SIZE: usize = 32;
 
 /// The largest nodes of at most [`WALK_SIZE`] particles, in particle order.
 fn walk_groups(tree: &Tree) -> Vec<usize> {

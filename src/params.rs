@@ -209,6 +209,34 @@ pub struct SinkParams {
     pub tol: f64,
 }
 
+impl SinkParams {
+    /// Sinks that form from gas denser than `rho_crit` of particle mass `m`, with r_acc = 2h
+    /// at ρ_crit (so that h < r_acc/2 can hold) and Phantom's r_crit = 5 r_acc.
+    pub fn forming(rho_crit: f64, m: f64, hfact: f64) -> Self {
+        let r_acc = 2.01 * hfact * (m / rho_crit).cbrt();
+        SinkParams {
+            create: true,
+            rho_crit,
+            r_acc,
+            r_crit: 5.0 * r_acc,
+            h_soft: 0.0,
+            tol: 1e-9,
+        }
+    }
+
+    /// Only the sinks a setup places, accreting within `r_acc`; none form.
+    pub fn placed(r_acc: f64) -> Self {
+        SinkParams {
+            create: false,
+            rho_crit: f64::MAX,
+            r_acc,
+            r_crit: r_acc,
+            h_soft: 0.0,
+            tol: 1e-9,
+        }
+    }
+}
+
 impl MhdParams {
     /// The paper's settings (§2.1): average-h, χ = 1, cleaning with σ = 0.8, the TP13 switch
     /// with α_B ∈ [0, 1] and the fast-speed signal velocity.

@@ -5,6 +5,7 @@
 
 use crate::params::Domain;
 use crate::particles::Particles;
+use lodestar_kernels::gravity::Moments;
 use rayon::prelude::*;
 
 /// Largest number of particles in a leaf: the granularity of the candidate chunks.
@@ -153,78 +154,8 @@ impl Tree {
     }
 }
 
-/// Gravitational multipoles of a node: mass, centre of mass, the raw second and third
-/// moments about it, and the radius about the centre of mass that holds every particle.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Moments {
-    pub mass: f64,
-    pub com: [f64; 3],
-    /// S_ij = Σ m x_i x_j about the centre of mass: xx, xy, xz, yy, yz, zz
-    pub second: [f64; 6],
-    /// M_ijk = Σ m x_i x_j x_k: xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz, yzz, zzz
-    pub third: [f64; 10],
-    pub size: f64,
-}
-
-/// Index pairs of [`Moments::second`] and triples of [`Moments::third`].
-pub const PAIRS: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
-pub const TRIPLES: [(usize, usize, usize); 10] = [
-    (0, 0, 0),
-    (0, 0, 1),
-    (0, 0, 2),
-    (0, 1, 1),
-    (0, 1, 2),
-    (0, 2, 2),
-    (1, 1, 1),
-    (1, 1, 2),
-    (1, 2, 2),
-    (2, 2, 2),
-];
-
-/// Position of S_ij in [`Moments::second`] for any i, j.
-fn pair_index(i: usize, j: usize) -> usize {
-    let (a, b) = if i <= j { (i, j) } else { (j, i) };
-    PAIRS
-        .iter()
-        .position(|&p| p == (a, b))
-        .expect("a valid pair")
-}
-
 fn norm(x: [f64; 3]) -> f64 {
     (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
-}
-
-impl Moments {
-    /// Adds a body of mass m whose centre of mass is at offset δ from this one's and which
-    /// has raw moments `second`, `third` about its own centre of mass (zero for a point):
-    /// the parallel-axis theorem, using that the body's dipole about its centre vanishes.
-    fn add_shifted(&mut self, m: f64, delta: [f64; 3], second: &[f64; 6], third: &[f64; 10]) {
-        for (s, (&(i, j), own)) in self.second.iter_mut().zip(PAIRS.iter().zip(second)) {
-            *s += own + m * delta[i] * delta[j];
-        }
-        for (t, (&(i, j, k), own)) in self.third.iter_mut().zip(TRIPLES.iter().zip(third)) {
-            *t += own
-                + delta[i] * second[pair_index(j, k)]
-                + delta[j] * second[pair_index(i, k)]
-                + delta[k] * second[pair_index(i, j)]
-                + m * delta[i] * delta[j] * delta[k];
-        }
-    }
-
-    /// The traceless quadrupole Q_ij = 3 S_ij − tr(S) δ_ij.
-    pub fn quadrupole(&self) -> [f64; 6] {
-        let trace = self.second[0] + self.second[3] + self.second[5];
-        std::array::from_fn(|k| {
-            let (i, j) = PAIRS[k];
-            3.0 * self.second[k] - if i == j { trace } else { 0.0 }
-        })
-    }
-
-    /// T_i = M_ijj.
-    pub fn third_trace(&self) -> [f64; 3] {
-        let t = &self.third;
-        [t[0] + t[3] + t[5], t[1] + t[6] + t[8], t[2] + t[7] + t[9]]
-    }
 }
 
 impl Tree {

@@ -105,10 +105,7 @@ fn cold_sphere(r_acc: f64) -> Simulation {
     params.sinks = Some(SinkParams {
         create: true,
         rho_crit: 1.0,
-        r_acc,
-        r_crit: r_acc,
-        h_soft: 0.0,
-        tol: 1e-9,
+        ..SinkParams::placed(r_acc)
     });
     let mut sim = Simulation::new(p, params, IntegratorState::START);
     sim.evaluate().unwrap();
@@ -334,12 +331,8 @@ fn kepler(e: f64, tol: f64) -> (f64, f64, f64) {
     params.integrator.step_bins = true;
     params.integrator.dt_initial = period / 16.0 / 1024.0;
     params.sinks = Some(SinkParams {
-        create: false,
-        rho_crit: 1e30,
-        r_acc: 1e-6,
-        r_crit: 1e-6,
-        h_soft: 0.0,
         tol,
+        ..SinkParams::placed(1e-6)
     });
     let mut p = Particles::default();
     // at pericentre: separation 1 − e, relative speed sqrt((1 + e)/(1 − e)), centre of

@@ -130,6 +130,86 @@ pub fn node_far_field<L: Lane>(d: [L; 3], n: &NodeSide<L>, acc: &mut GravityAcc<
         - L::splat(1.5) * td * rinv5;
 }
 
+/// Gravitational multipoles of a node: mass, centre of mass, the raw second and third
+/// moments about it, and the radius about the centre of mass that holds every particle.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Moments {
+    pub mass: f64,
+    pub com: [f64; 3],
+    /// S_ij = Σ m x_i x_j about the centre of mass: xx, xy, xz, yy, yz, zz
+    pub second: [f64; 6],
+    /// M_ijk = Σ m x_i x_j x_k: xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz, yzz, zzz
+    pub third: [f64; 10],
+    pub size: f64,
+}
+
+/// Index pairs of [`Moments::second`] and triples of [`Moments::third`].
+pub const PAIRS: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+pub const TRIPLES: [(usize, usize, usize); 10] = [
+    (0, 0, 0),
+    (0, 0, 1),
+    (0, 0, 2),
+    (0, 1, 1),
+    (0, 1, 2),
+    (0, 2, 2),
+    (1, 1, 1),
+    (1, 1, 2),
+    (1, 2, 2),
+    (2, 2, 2),
+];
+
+/// Position of S_ij in [`Moments::second`] for any i, j.
+fn pair_index(i: usize, j: usize) -> usize {
+    let (a, b) = if i <= j { (i, j) } else { (j, i) };
+    PAIRS
+        .iter()
+        .position(|&p| p == (a, b))
+        .expect("a valid pair")
+}
+
+impl Moments {
+    /// Adds a body of mass m whose centre of mass is at offset δ from this one's and which
+    /// has raw moments `second`, `third` about its own centre of mass (zero for a point):
+    /// the parallel-axis theorem, using that the body's dipole about its centre vanishes.
+    pub fn add_shifted(&mut self, m: f64, delta: [f64; 3], second: &[f64; 6], third: &[f64; 10]) {
+        for (s, (&(i, j), own)) in self.second.iter_mut().zip(PAIRS.iter().zip(second)) {
+            *s += own + m * delta[i] * delta[j];
+        }
+        for (t, (&(i, j, k), own)) in self.third.iter_mut().zip(TRIPLES.iter().zip(third)) {
+            *t += own
+                + delta[i] * second[pair_index(j, k)]
+                + delta[j] * second[pair_index(i, k)]
+                + delta[k] * second[pair_index(i, j)]
+                + m * delta[i] * delta[j] * delta[k];
+        }
+    }
+
+    /// The traceless quadrupole Q_ij = 3 S_ij − tr(S) δ_ij.
+    pub fn quadrupole(&self) -> [f64; 6] {
+        let trace = self.second[0] + self.second[3] + self.second[5];
+        std::array::from_fn(|k| {
+            let (i, j) = PAIRS[k];
+            3.0 * self.second[k] - if i == j { trace } else { 0.0 }
+        })
+    }
+
+    /// The node as the far-field kernel takes it.
+    pub fn node_side(&self) -> NodeSide<f64> {
+        NodeSide {
+            mass: self.mass,
+            quad: self.quadrupole(),
+            oct: self.third,
+            oct_trace: self.third_trace(),
+        }
+    }
+
+    /// T_i = M_ijj.
+    pub fn third_trace(&self) -> [f64; 3] {
+        let t = &self.third;
+        [t[0] + t[3] + t[5], t[1] + t[6] + t[8], t[2] + t[7] + t[9]]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -157,42 +237,19 @@ mod tests {
 
     /// Moments of point masses about their centre of mass, as the tree computes them.
     fn moments(points: &[(f64, [f64; 3])]) -> ([f64; 3], NodeSide<f64>) {
-        let mass: f64 = points.iter().map(|p| p.0).sum();
-        let com: [f64; 3] =
-            std::array::from_fn(|k| points.iter().map(|p| p.0 * p.1[k]).sum::<f64>() / mass);
-        let mut n = NodeSide {
-            mass,
-            quad: [0.0; 6],
-            oct: [0.0; 10],
-            oct_trace: [0.0; 3],
-        };
-        let pairs = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
-        let triples = [
-            (0, 0, 0),
-            (0, 0, 1),
-            (0, 0, 2),
-            (0, 1, 1),
-            (0, 1, 2),
-            (0, 2, 2),
-            (1, 1, 1),
-            (1, 1, 2),
-            (1, 2, 2),
-            (2, 2, 2),
-        ];
-        for &(m, x) in points {
-            let y: [f64; 3] = std::array::from_fn(|k| x[k] - com[k]);
-            let y2 = dot(y, y);
-            for (q, &(i, j)) in n.quad.iter_mut().zip(&pairs) {
-                *q += m * (3.0 * y[i] * y[j] - if i == j { y2 } else { 0.0 });
-            }
-            for (o, &(i, j, k)) in n.oct.iter_mut().zip(&triples) {
-                *o += m * y[i] * y[j] * y[k];
-            }
+        let mut m = Moments::default();
+        for &(mass, x) in points {
+            m.mass += mass;
             for k in 0..3 {
-                n.oct_trace[k] += m * y[k] * y2;
+                m.com[k] += mass * x[k];
             }
         }
-        (com, n)
+        m.com = m.com.map(|c| c / m.mass);
+        for &(mass, x) in points {
+            let y = std::array::from_fn(|k| x[k] - m.com[k]);
+            m.add_shifted(mass, y, &[0.0; 6], &[0.0; 10]);
+        }
+        (m.com, m.node_side())
     }
 
     #[test]

@@ -134,19 +134,7 @@ pub fn freefall(
     };
     if let Some(c) = rho_crit {
         let rho0 = 3.0 / (4.0 * std::f64::consts::PI);
-        let rho_crit = c * rho0;
-        // a sink accretes what lies within r_acc: take 2h at ρ_crit, so h < r_acc/2 holds
-        let h_crit = HFACT * (p.mass[0] / rho_crit).cbrt();
-        let r_acc = 2.01 * h_crit;
-        params.sinks = Some(SinkParams {
-            create: true,
-            rho_crit,
-            r_acc,
-            // Phantom's default: no second sink within 5 accretion radii of the first
-            r_crit: 5.0 * r_acc,
-            h_soft: 0.0,
-            tol: 1e-9,
-        });
+        params.sinks = Some(SinkParams::forming(c * rho0, p.mass[0], HFACT));
     }
     Ok((p, params))
 }
@@ -241,14 +229,7 @@ pub fn sink_accretion(
     p.sinks
         .push(0, sink_mass, [0.0; 3], [0.0; 3], r_acc, 0.0, 0.0);
     let mut params = gravity_params("sink-accretion", EosKind::Isothermal, t_end, dt_out);
-    params.sinks = Some(SinkParams {
-        create: false,
-        rho_crit: 1e30,
-        r_acc,
-        r_crit: r_acc,
-        h_soft: 0.0,
-        tol: 1e-9,
-    });
+    params.sinks = Some(SinkParams::placed(r_acc));
     Ok((p, params))
 }
 
@@ -340,25 +321,8 @@ pub fn cylinder(
         ..GravityParams::default()
     });
     params.sinks = Some(match rho_crit {
-        Some(rho_crit) => {
-            let r_acc = 2.01 * HFACT * (m / rho_crit).cbrt();
-            SinkParams {
-                create: true,
-                rho_crit,
-                r_acc,
-                r_crit: 5.0 * r_acc,
-                h_soft: 0.0,
-                tol: 1e-9,
-            }
-        }
-        None => SinkParams {
-            create: false,
-            rho_crit: 1e30,
-            r_acc: 0.3,
-            r_crit: 0.3,
-            h_soft: 0.0,
-            tol: 1e-9,
-        },
+        Some(rho_crit) => SinkParams::forming(rho_crit, m, HFACT),
+        None => SinkParams::placed(0.3),
     });
     Ok((p, params))
 }
