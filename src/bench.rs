@@ -194,6 +194,7 @@ pub struct GravityTiming {
 pub fn gravity(ns: &[usize], repeats: usize) -> Result<Vec<GravityTiming>> {
     use crate::gravity::{compute_gravity, direct_sum};
     use crate::params::GravityParams;
+    use crate::particles::Active;
     use lodestar_kernels::Simd;
     let mut out = Vec::new();
     for &n in ns {
@@ -205,7 +206,7 @@ pub fn gravity(ns: &[usize], repeats: usize) -> Result<Vec<GravityTiming>> {
         let mut stats = Default::default();
         for _ in 0..repeats.max(1) {
             let t0 = Instant::now();
-            stats = compute_gravity::<Simd>(&mut sim.parts, &tree, &domain, &prm);
+            stats = compute_gravity::<Simd>(&mut sim.parts, &tree, &domain, &prm, Active::All);
             times.push(t0.elapsed().as_secs_f64());
         }
         let stats: crate::gravity::GravityStats = stats;

@@ -6,7 +6,7 @@
 use crate::error::{Error, Result};
 use crate::neighbours::{find, CandidateList, Candidates, Search};
 use crate::params::{DensityParams, Domain};
-use crate::particles::Particles;
+use crate::particles::{Active, Particles};
 use crate::tree::Tree;
 use bumpalo::Bump;
 use lodestar_kernels::hydro::{DensityResult, DensitySums};
@@ -57,8 +57,9 @@ struct Solve {
     done: Option<Converged>,
 }
 
-/// Solves h–ρ for every particle (starting from the current h) and stores h, ρ, Ω, ∇·v, ∇×v,
-/// and with `softening` (self-gravity) the ζ term.
+/// Solves h–ρ for every active particle (starting from the current h) and stores h, ρ, Ω,
+/// ∇·v, ∇×v, and with `softening` (self-gravity) the ζ term. Groups without an active
+/// particle are skipped (no walk) and get no list.
 /// Returns the statistics and, per group (in `tree.groups` order), the candidate list that
 /// also covers the force pass's pairs while no h grew by more than [`REACH_MARGIN`].
 pub fn compute_density<L: Lane>(
@@ -67,6 +68,7 @@ pub fn compute_density<L: Lane>(
     domain: &Domain,
     prm: &DensityParams,
     softening: bool,
+    active: Active,
 ) -> Result<(DensityStats, Vec<Option<CandidateList>>)> {
     let h_before = parts.h.clone();
     let solved: Vec<(Vec<Converged>, Option<CandidateList>)> = {
@@ -74,12 +76,16 @@ pub fn compute_density<L: Lane>(
         tree.groups
             .par_iter()
             .map_init(Bump::new, |bump, &g| {
+                let node = &tree.nodes[g];
+                if !active.any(node.start..node.end) {
+                    return Ok((Vec::new(), None));
+                }
                 bump.reset();
                 // the ζ sums only where self-gravity needs them, decided at compile time
                 if softening {
-                    solve_group::<L, true>(bump, parts, tree, domain, prm, g)
+                    solve_group::<L, true>(bump, parts, tree, domain, prm, g, active)
                 } else {
-                    solve_group::<L, false>(bump, parts, tree, domain, prm, g)
+                    solve_group::<L, false>(bump, parts, tree, domain, prm, g, active)
                 }
             })
             .collect::<Result<_>>()?
@@ -93,6 +99,9 @@ pub fn compute_density<L: Lane>(
     for (&g, out) in tree.groups.iter().zip(&groups) {
         let node = &tree.nodes[g];
         for (i, c) in (node.start..node.end).zip(out) {
+            if !active.has(i) {
+                continue;
+            }
             parts.h[i] = c.h;
             parts.rho[i] = c.rho;
             parts.omega[i] = c.omega;
@@ -108,7 +117,10 @@ pub fn compute_density<L: Lane>(
             neighbour_sum += c.neighbours;
         }
     }
-    stats.neighbours_mean = neighbour_sum as f64 / parts.len().max(1) as f64;
+    if stats.neighbours_min == usize::MAX {
+        stats.neighbours_min = 0;
+    }
+    stats.neighbours_mean = neighbour_sum as f64 / active.count(parts.len()).max(1) as f64;
     let grew_past_margin = parts
         .h
         .iter()
@@ -127,9 +139,11 @@ fn solve_group<L: Lane, const SOFTENING: bool>(
     domain: &Domain,
     prm: &DensityParams,
     group: usize,
+    active: Active,
 ) -> Result<(Vec<Converged>, Option<CandidateList>)> {
     let node = &tree.nodes[group];
     let members = node.start..node.end;
+    // inactive members start solved: they keep their (predicted) values
     let mut state: Vec<Solve> = members
         .clone()
         .map(|i| Solve {
@@ -138,7 +152,7 @@ fn solve_group<L: Lane, const SOFTENING: bool>(
             hi: f64::INFINITY,
             iterations: 0,
             bisecting: false,
-            done: None,
+            done: (!active.has(i)).then(Converged::default),
         })
         .collect();
     let half_box = domain.size().map(|s| 0.5 * s);

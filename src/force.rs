@@ -9,7 +9,7 @@ use crate::eos::{evolves_u, pressure_sound_speed};
 use crate::magnetic::{cleaning_speed, magnetosonic_speed, psi_of};
 use crate::neighbours::{map_groups, CandidateList, Candidates};
 use crate::params::{Domain, Formalism, MhdParams, PsiForm, RunParams};
-use crate::particles::Particles;
+use crate::particles::{Active, Particles};
 use crate::tree::{wrap, Tree};
 use bumpalo::Bump;
 use lodestar_kernels::hydro::{dot, hydro_pair, Dissipation, HydroAcc, HydroSide, PairKernel};
@@ -106,6 +106,7 @@ pub fn compute_forces<L: Lane>(
     domain: &Domain,
     prm: &RunParams,
     lists: &[Option<CandidateList>],
+    active: Active,
 ) -> ForceStats {
     let th = thermo(parts, prm);
     let mag = prm.mhd.as_ref().map(|m| (magnetic(parts, &th, m), m));
@@ -117,7 +118,7 @@ pub fn compute_forces<L: Lane>(
         },
         conductivity_vsig_w: false,
     };
-    let groups: Vec<(Vec<ForceOut>, u64)> = {
+    let groups: Vec<Option<(Vec<ForceOut>, u64)>> = {
         let parts = &*parts;
         let mag = mag.as_ref().map(|(m, p)| {
             let terms = MhdTerms {
@@ -134,9 +135,10 @@ pub fn compute_forces<L: Lane>(
             tree,
             domain,
             diss: &diss,
+            active,
         };
         // the sink rule's per-pair test only in runs with sinks, decided at compile time
-        map_groups(tree, parts, domain, lists, |bump, cands, g| {
+        map_groups(tree, parts, domain, lists, active, |bump, cands, g| {
             if parts.sinks.is_empty() {
                 force_group::<L, false>(bump, cands, &ctx, g)
             } else {
@@ -146,10 +148,14 @@ pub fn compute_forces<L: Lane>(
     };
     let mut stats = ForceStats::default();
     let evolve_u = evolves_u(&prm.eos);
-    for (&g, (out, pairs)) in tree.groups.iter().zip(&groups) {
+    for (&g, result) in tree.groups.iter().zip(&groups) {
+        let Some((out, pairs)) = result else { continue };
         stats.pairs += pairs;
         let node = &tree.nodes[g];
         for (i, o) in (node.start..node.end).zip(out) {
+            if !active.has(i) {
+                continue;
+            }
             for d in 0..3 {
                 parts.acc[d][i] = o.acc[d];
             }
@@ -166,7 +172,9 @@ pub fn compute_forces<L: Lane>(
     // sqrt(c² + v_A²), which is c without a field
     let signal_speed = |i: usize| magnetosonic_speed(th.c_sound[i], parts.b2(i), parts.rho[i]);
     parts.dalpha = per_particle(parts.len(), &|i| {
-        if v.switch {
+        if !active.has(i) {
+            parts.dalpha[i]
+        } else if v.switch {
             // Morris & Monaghan (1997), sphNG form (spec §6.1): τ = h / (0.2 v_s)
             let tau = parts.h[i] / (0.2 * signal_speed(i)).max(1e-300);
             -(parts.alpha[i] - v.alpha_min) / tau + (-parts.divv[i]).max(0.0)
@@ -176,6 +184,9 @@ pub fn compute_forces<L: Lane>(
     });
     if let Some(mhd) = &prm.mhd {
         parts.dpsi = per_particle(parts.len(), &|i| {
+            if !active.has(i) {
+                return parts.dpsi[i];
+            }
             if !mhd.cleaning {
                 return 0.0;
             }
@@ -202,6 +213,7 @@ struct GroupCtx<'a> {
     tree: &'a Tree,
     domain: &'a Domain,
     diss: &'a Dissipation,
+    active: Active<'a>,
 }
 
 fn force_group<'b, L: Lane, const SINKS: bool>(
@@ -217,6 +229,7 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
         tree,
         domain,
         diss,
+        active,
     } = *ctx;
     let node = &tree.nodes[group];
     let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
@@ -262,6 +275,9 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
     let reach_cands = 2.0 * cands.hmax();
     let out = (node.start..node.end)
         .map(|i| {
+            if !active.has(i) {
+                return ForceOut::default();
+            }
             let xa_rel = cands.relative(parts, domain, i);
             let xa = xa_rel.map(L::splat);
             let va: [L; 3] = std::array::from_fn(|d| L::splat(parts.vel[d][i]));

@@ -8,7 +8,7 @@
 //! depend on the thread count.
 
 use crate::params::{Domain, GravityBoundary, GravityParams};
-use crate::particles::Particles;
+use crate::particles::{Active, Particles};
 use crate::tree::{wrap, Tree};
 use bumpalo::collections::Vec as BVec;
 use bumpalo::Bump;
@@ -35,13 +35,14 @@ fn wraps(domain: &Domain, g: &GravityParams) -> bool {
     domain.periodic && g.boundary == GravityBoundary::MinimumImage
 }
 
-/// Adds the gas self-gravity to every particle's acceleration and sets its potential
-/// `gpot`. Needs h, Ω and ζ from the density pass and a refreshed tree.
+/// Adds the gas self-gravity to every active particle's acceleration and sets its
+/// potential `gpot`. Needs h, Ω and ζ from the density pass and a refreshed tree.
 pub fn compute_gravity<L: Lane>(
     parts: &mut Particles,
     tree: &Tree,
     domain: &Domain,
     prm: &GravityParams,
+    active: Active,
 ) -> GravityStats {
     let moments = tree.moments(parts);
     let h_inv: Vec<f64> = parts.h.par_iter().map(|h| 1.0 / h).collect();
@@ -58,7 +59,10 @@ pub fn compute_gravity<L: Lane>(
         domain,
         prm,
     };
-    let walkers = walk_groups(tree);
+    let walkers: Vec<usize> = walk_groups(tree)
+        .into_iter()
+        .filter(|&g| active.any(tree.nodes[g].start..tree.nodes[g].end))
+        .collect();
     let groups: Vec<(Vec<GravityAcc<f64>>, GravityStats)> = walkers
         .par_iter()
         .map_init(Bump::new, |bump, &g| {
@@ -72,6 +76,9 @@ pub fn compute_gravity<L: Lane>(
         stats.nodes += s.nodes;
         let node = &tree.nodes[g];
         for (i, o) in (node.start..node.end).zip(out) {
+            if !active.has(i) {
+                continue;
+            }
             for d in 0..3 {
                 parts.acc[d][i] += o.acc[d];
             }

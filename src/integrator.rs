@@ -1,6 +1,6 @@
 //! The second-order Runge–Kutta–Fehlberg scheme RKF1(2) of sphNG (spec equations.md §11),
-//! with first-same-as-last derivatives and sphNG's timestep criteria. Steps are global for
-//! now; each particle's own step is kept in `Particles::dt` so block steps slot in.
+//! with first-same-as-last derivatives and sphNG's timestep criteria: the global step here,
+//! the step bins and the criteria shared with the individual block steps of `block`.
 
 use crate::eos::{evolves_u, pressure_sound_speed};
 use crate::error::Result;
@@ -10,19 +10,19 @@ use crate::particles::Particles;
 use rayon::prelude::*;
 
 /// Fehlberg coefficients (sphNG `step_P.F`).
-const F21: f64 = 1.0 / 256.0;
-const F22: f64 = 255.0 / 256.0;
+pub(crate) const F21: f64 = 1.0 / 256.0;
+pub(crate) const F22: f64 = 255.0 / 256.0;
 const E1: f64 = 1.0 / 512.0;
 
 /// Clamp of an evolved variable after every update (α to [α_min, α_max]).
-type Bounds = Option<(f64, f64)>;
+pub(crate) type Bounds = Option<(f64, f64)>;
 
 /// The variables the integrator evolves besides the positions, each with its derivative
 /// (spec §11: v, u when evolved, α with the switch, B/ρ and ψ in MHD), in a fixed order.
 /// Where u sits in the [`evolved`] list when it is evolved: after the three velocities.
-const U_SLOT: usize = 3;
+pub(crate) const U_SLOT: usize = 3;
 
-fn evolved<'p>(
+pub(crate) fn evolved<'p>(
     p: &'p mut Particles,
     prm: &RunParams,
 ) -> Vec<(&'p mut Vec<f64>, &'p Vec<f64>, Bounds)> {
@@ -145,47 +145,70 @@ pub fn rkf_step(
     // y1 = y0 + dt (k1/256 + 255 k2/256)
     advance(p, &s, prm, dt, F21, F22);
     evaluate(p)?;
-    // error ε = dt/512 max(|v0 − v1|, |k1_v − k3_v|, |k1_u − k3_u|) (spec §11)
     let evolve_u = evolves_u(&prm.eos);
-    let ip = prm.integrator;
     p.dt = (0..p.len())
         .into_par_iter()
         .map(|i| {
-            let mut err = 0.0f64;
-            let mut a0 = 0.0f64;
-            let mut a1 = 0.0f64;
-            for d in 0..3 {
-                let (v0, a0_d) = (&s.y0[d].0, &s.y0[d].1);
-                err = err
-                    .max((v0[i] - p.vel[d][i]).abs())
-                    .max((a0_d[i] - p.acc[d][i]).abs());
-                a0 += a0_d[i] * a0_d[i];
-                a1 += p.acc[d][i] * p.acc[d][i];
-            }
-            if evolve_u {
-                err = err.max((s.y0[U_SLOT].1[i] - p.du[i]).abs());
-            }
-            let eps = E1 * dt * err;
-            let dt_err = if eps > 0.0 {
-                dt * (ip.tol / eps).sqrt()
-            } else {
-                f64::INFINITY
-            };
-            let a_max = a0.max(a1).sqrt();
-            let dt_force = if a_max > 0.0 {
-                ip.c_force * (p.h[i] / a_max).sqrt()
-            } else {
-                f64::INFINITY
-            };
-            dt_err.min(dt_force).min(courant(p, prm, i))
+            let v0 = std::array::from_fn(|d| s.y0[d].0[i]);
+            let a0 = std::array::from_fn(|d| s.y0[d].1[i]);
+            let du0 = evolve_u.then(|| s.y0[U_SLOT].1[i]);
+            wanted_step(p, prm, i, dt, v0, a0, du0)
         })
         .collect();
     let dt_min = p.dt.par_iter().cloned().reduce(|| f64::INFINITY, f64::min);
     Ok(dt_min.min(sink_step(p, prm, &s, dt)))
 }
 
-/// The deepest step bin: steps down to dt_max/2^30.
-pub const MAX_BIN: u32 = 30;
+/// The step from the error control after a step of `dt` whose error measure (the largest
+/// |Δv| or |Δa|) is `err`: dt sqrt(tol/ε) with ε = dt err/512 (spec §11).
+fn error_step(dt: f64, err: f64, tol: f64) -> f64 {
+    let eps = E1 * dt * err;
+    if eps > 0.0 {
+        dt * (tol / eps).sqrt()
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The step the criteria of spec §11 ask of particle i after a step of `dt` that started
+/// from velocity `v0` with derivatives `a0` (and `du0` where u is evolved) and ended at the
+/// particle's current state: error control, force and Courant.
+pub(crate) fn wanted_step(
+    p: &Particles,
+    prm: &RunParams,
+    i: usize,
+    dt: f64,
+    v0: [f64; 3],
+    a0: [f64; 3],
+    du0: Option<f64>,
+) -> f64 {
+    // ε = dt/512 max(|v0 − v1|, |k1_v − k3_v|, |k1_u − k3_u|)
+    let mut err = 0.0f64;
+    let (mut a0_sq, mut a1_sq) = (0.0f64, 0.0f64);
+    for d in 0..3 {
+        err = err
+            .max((v0[d] - p.vel[d][i]).abs())
+            .max((a0[d] - p.acc[d][i]).abs());
+        a0_sq += a0[d] * a0[d];
+        a1_sq += p.acc[d][i] * p.acc[d][i];
+    }
+    if let Some(du0) = du0 {
+        err = err.max((du0 - p.du[i]).abs());
+    }
+    let ip = prm.integrator;
+    let a_max = a0_sq.max(a1_sq).sqrt();
+    let dt_force = if a_max > 0.0 {
+        ip.c_force * (p.h[i] / a_max).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    error_step(dt, err, ip.tol)
+        .min(dt_force)
+        .min(courant(p, prm, i))
+}
+
+/// The deepest step bin: steps down to dt_max/2^40, 1e-12 of dt_max, the stall floor.
+pub const MAX_BIN: u32 = 40;
 
 /// The bin of a step (spec §11): the smallest n with dt_max/2^n ≤ dt, i.e. the longest bin
 /// step that does not exceed dt; 0 for dt ≥ dt_max, [`MAX_BIN`] for dt too small (or 0).
@@ -237,10 +260,22 @@ fn synchronised(t: f64, step: f64) -> bool {
 
 /// The sinks' step from the same error estimate at their own tolerance (sphNG: 1e-9).
 fn sink_step(p: &Particles, prm: &RunParams, s: &StepStart, dt: f64) -> f64 {
+    let [_, v0, a0] = &s.sinks;
+    sink_error_step(p, prm, v0, a0, dt)
+}
+
+/// The sinks' step after a step of `dt` from velocities `v0` and accelerations `a0` to
+/// their current state, at the sink tolerance; infinite without sinks.
+pub(crate) fn sink_error_step(
+    p: &Particles,
+    prm: &RunParams,
+    v0: &[Vec<f64>; 3],
+    a0: &[Vec<f64>; 3],
+    dt: f64,
+) -> f64 {
     let Some(sp) = &prm.sinks else {
         return f64::INFINITY;
     };
-    let [_, v0, a0] = &s.sinks;
     let sk = &p.sinks;
     (0..sk.len())
         .map(|j| {
@@ -248,12 +283,7 @@ fn sink_step(p: &Particles, prm: &RunParams, s: &StepStart, dt: f64) -> f64 {
                 e.max((v0[d][j] - sk.vel[d][j]).abs())
                     .max((a0[d][j] - sk.acc[d][j]).abs())
             });
-            let eps = E1 * dt * err;
-            if eps > 0.0 {
-                dt * (sp.tol / eps).sqrt()
-            } else {
-                f64::INFINITY
-            }
+            error_step(dt, err, sp.tol)
         })
         .fold(f64::INFINITY, f64::min)
 }
@@ -292,29 +322,32 @@ pub fn courant(p: &Particles, prm: &RunParams, i: usize) -> f64 {
 /// estimate yet; error control then doubles it step by step.
 const FIRST_STEP_FRACTION: f64 = 1.0 / 16.0;
 
-/// The first step, before any error estimate exists: a fraction of the Courant and force
-/// criteria at y0, capped by `integrator.dt_initial` when set and by `dt_max`.
-pub fn initial_step(p: &Particles, prm: &RunParams) -> f64 {
+/// The first step of particle i, before any error estimate exists: a fraction of its
+/// Courant and force criteria, capped by `integrator.dt_initial` when set and by `dt_max`.
+pub(crate) fn initial_particle_step(p: &Particles, prm: &RunParams, i: usize) -> f64 {
     let ip = prm.integrator;
-    let dt = (0..p.len())
-        .into_par_iter()
-        .map(|i| {
-            let a = (0..3).map(|d| p.acc[d][i].powi(2)).sum::<f64>().sqrt();
-            let dt_force = if a > 0.0 {
-                ip.c_force * (p.h[i] / a).sqrt()
-            } else {
-                f64::INFINITY
-            };
-            dt_force.min(courant(p, prm, i))
-        })
-        .reduce(|| f64::INFINITY, f64::min)
-        * FIRST_STEP_FRACTION;
+    let a = (0..3).map(|d| p.acc[d][i].powi(2)).sum::<f64>().sqrt();
+    let dt_force = if a > 0.0 {
+        ip.c_force * (p.h[i] / a).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    let dt = dt_force.min(courant(p, prm, i)) * FIRST_STEP_FRACTION;
     let dt = if ip.dt_initial > 0.0 {
         dt.min(ip.dt_initial)
     } else {
         dt
     };
-    let dt = dt.min(ip.dt_max);
+    dt.min(ip.dt_max)
+}
+
+/// The first global step: the shortest first step of any particle.
+pub fn initial_step(p: &Particles, prm: &RunParams) -> f64 {
+    let ip = prm.integrator;
+    let dt = (0..p.len())
+        .into_par_iter()
+        .map(|i| initial_particle_step(p, prm, i))
+        .reduce(|| ip.dt_max, f64::min);
     if ip.step_bins {
         bin_step(bin_of(dt, ip.dt_max), ip.dt_max)
     } else {

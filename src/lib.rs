@@ -10,11 +10,13 @@
 
 pub mod analysis;
 pub mod bench;
+pub mod block;
 pub mod density;
 pub mod diagnostics;
 pub mod eos;
 pub mod error;
 pub mod evlog;
+pub mod figures;
 pub mod force;
 pub mod gravity;
 pub mod integrator;
@@ -24,6 +26,7 @@ pub mod neighbours;
 pub mod params;
 pub mod particles;
 pub mod plot;
+pub mod render;
 pub mod setup;
 pub mod simulation;
 pub mod sinks;

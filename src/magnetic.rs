@@ -6,7 +6,7 @@
 
 use crate::neighbours::{map_groups, CandidateList, Candidates};
 use crate::params::{Domain, MhdParams, PsiForm};
-use crate::particles::Particles;
+use crate::particles::{Active, Particles};
 use crate::tree::Tree;
 use bumpalo::Bump;
 use lodestar_kernels::mhd::FieldGradientSums;
@@ -42,7 +42,7 @@ pub fn psi_of(p: &Particles, i: usize, c_sound: f64, mhd: &MhdParams) -> f64 {
 }
 
 /// What the pass gives one particle: ∇·B, ∇×B and α_B.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Default)]
 struct FieldOut {
     divb: f64,
     curlb: [f64; 3],
@@ -57,6 +57,7 @@ pub fn compute_field_gradients<L: Lane>(
     domain: &Domain,
     mhd: &MhdParams,
     lists: &[Option<CandidateList>],
+    active: Active,
 ) {
     for d in 0..3 {
         let (bfield, b_rho, rho) = (&mut parts.bfield[d], &parts.b_rho[d], &parts.rho);
@@ -66,15 +67,26 @@ pub fn compute_field_gradients<L: Lane>(
             .zip(rho)
             .for_each(|((b, br), r)| *b = br * r);
     }
-    let groups: Vec<Vec<FieldOut>> = {
+    let groups: Vec<Option<Vec<FieldOut>>> = {
         let parts = &*parts;
-        map_groups(tree, parts, domain, lists, |bump, cands, g| {
-            field_group::<L>(bump, cands, parts, tree, domain, mhd, g)
+        map_groups(tree, parts, domain, lists, active, |bump, cands, g| {
+            let ctx = FieldCtx {
+                parts,
+                tree,
+                domain,
+                mhd,
+                active,
+            };
+            field_group::<L>(bump, cands, &ctx, g)
         })
     };
     for (&g, out) in tree.groups.iter().zip(&groups) {
+        let Some(out) = out else { continue };
         let node = &tree.nodes[g];
         for (i, o) in (node.start..node.end).zip(out) {
+            if !active.has(i) {
+                continue;
+            }
             parts.divb[i] = o.divb;
             parts.alpha_b[i] = o.alpha_b;
             for d in 0..3 {
@@ -84,21 +96,37 @@ pub fn compute_field_gradients<L: Lane>(
     }
 }
 
+/// What every group of the field pass reads.
+struct FieldCtx<'a> {
+    parts: &'a Particles,
+    tree: &'a Tree,
+    domain: &'a Domain,
+    mhd: &'a MhdParams,
+    active: Active<'a>,
+}
+
 fn field_group<'b, L: Lane>(
     bump: &'b Bump,
     cands: &Candidates<'b>,
-    parts: &Particles,
-    tree: &Tree,
-    domain: &Domain,
-    mhd: &MhdParams,
+    ctx: &FieldCtx,
     group: usize,
 ) -> Vec<FieldOut> {
+    let FieldCtx {
+        parts,
+        tree,
+        domain,
+        mhd,
+        active,
+    } = *ctx;
     let node = &tree.nodes[group];
     let periods = cands.periods(domain, node.half(), 2.0 * node.hmax);
     let mass = cands.masses(bump, &parts.mass);
     let bfield: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.bfield[d]));
     (node.start..node.end)
         .map(|i| {
+            if !active.has(i) {
+                return FieldOut::default();
+            }
             let xa_rel = cands.relative(parts, domain, i);
             let xa = xa_rel.map(L::splat);
             let b_a: [f64; 3] = std::array::from_fn(|d| parts.bfield[d][i]);

@@ -5,6 +5,7 @@ use lodestar::error::{Error, Result};
 use lodestar::params::{Formalism, RunParams};
 use lodestar::particles::Particles;
 use lodestar::plot::ProfileQuantity;
+use lodestar::render::RenderQuantity;
 use lodestar::setup::gravity as sg;
 use lodestar::setup::mhd;
 use lodestar::{bench, setup, simulation, snapshot};
@@ -51,6 +52,47 @@ enum Command {
         #[arg(long, value_enum, default_value = "density")]
         quantity: ProfileQuantity,
         /// output PNG
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Picture of a snapshot: a cross-section (--slice AXIS=VALUE, default z=0) or a
+    /// projection (--project AXIS; density becomes the column density)
+    Render {
+        snapshot: PathBuf,
+        #[arg(long, value_enum, default_value = "density")]
+        quantity: RenderQuantity,
+        /// look along this axis through everything: x, y or z
+        #[arg(long, conflicts_with = "slice")]
+        project: Option<String>,
+        /// the plane AXIS=VALUE (code units), e.g. z=0
+        #[arg(long)]
+        slice: Option<String>,
+        /// half-width of the square frame around the origin (code units; default: the
+        /// particles' extent)
+        #[arg(long)]
+        half_width: Option<f64>,
+        /// pixels per side
+        #[arg(long, default_value_t = 256)]
+        pixels: usize,
+        /// linear colour scale (default: log10)
+        #[arg(long)]
+        linear: bool,
+        /// output PNG
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// The paper's figures from run folders: `cylinder` (Figs 1 and 2 from an average-h and
+    /// a standard run of `setup cylinder`)
+    Figures {
+        #[arg(value_parser = ["cylinder"])]
+        which: String,
+        /// the run folders, in the order shown (e.g. the average-h run, then the standard)
+        #[arg(long, num_args = 1.., required = true)]
+        runs: Vec<PathBuf>,
+        /// times of the cross-sections
+        #[arg(long, value_delimiter = ',', default_value = "0,1.5,3,4.5")]
+        times: Vec<f64>,
+        /// folder for the PNGs
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -277,6 +319,17 @@ struct GravityArgs {
     /// overwrite an existing run in --out
     #[arg(long)]
     force: bool,
+    /// timesteps: individual block steps (each particle in its own power-of-two bin of
+    /// dt_max) or one global step
+    #[arg(long, value_enum, default_value = "block")]
+    steps: Steps,
+}
+
+/// `--steps` of the gravity setups.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Steps {
+    Block,
+    Global,
 }
 
 /// A gravity problem made with `make(n, t_end, dt_out)` from its options and defaults.
@@ -288,12 +341,13 @@ fn gravity_setup(
     make: impl FnOnce(usize, f64, f64) -> Result<(Particles, RunParams)>,
 ) -> Result<(PathBuf, bool, (Particles, RunParams))> {
     let t_end = a.t_end.unwrap_or(t_end);
-    let made = make(
+    let (parts, mut params) = make(
         a.n.unwrap_or(n),
         t_end,
         a.dt_out.unwrap_or(t_end / out_per_run),
     )?;
-    Ok((a.out, a.force, made))
+    params.integrator.block_steps = a.steps == Steps::Block;
+    Ok((a.out, a.force, (parts, params)))
 }
 
 fn mhd_setup(
@@ -497,6 +551,33 @@ fn execute(cli: Cli) -> Result<()> {
                 t.momentum[0], t.momentum[1], t.momentum[2]
             );
             println!("rho_max    {:.6e}   v_max {:.6e}", t.rho_max, t.v_max);
+        }
+        Command::Render {
+            snapshot: path,
+            quantity,
+            project,
+            slice,
+            half_width,
+            pixels,
+            linear,
+            output,
+        } => {
+            let snap = snapshot::read(&path)?;
+            let view = lodestar::figures::parse_view(project.as_deref(), slice.as_deref())?;
+            let total = lodestar::figures::render_snapshot(
+                &snap, quantity, view, half_width, pixels, !linear, &output,
+            )?;
+            println!("{} (mass in frame {total:.6e})", output.display());
+        }
+        Command::Figures {
+            which: _,
+            runs,
+            times,
+            output,
+        } => {
+            for path in lodestar::figures::cylinder(&runs, &times, &output)? {
+                println!("{}", path.display());
+            }
         }
         Command::Plot {
             snapshot: path,

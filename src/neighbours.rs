@@ -5,7 +5,7 @@
 //! (one per source leaf) padded to whole SIMD batches with massless far-away dummies.
 
 use crate::params::Domain;
-use crate::particles::Particles;
+use crate::particles::{Active, Particles};
 use crate::tree::{box_gap2, wrap, Tree};
 use bumpalo::collections::Vec as BVec;
 use bumpalo::Bump;
@@ -197,27 +197,33 @@ pub fn gather<'b>(
     Candidates::build(bump, &list, tree, parts, domain, group)
 }
 
-/// Runs `f` on every group of the tree in parallel (in `tree.groups` order), each with its
-/// candidate cache built from the density pass's list (`None`: a fresh walk for the force
-/// pass's pairs) in a per-task arena: the loop of the field and force passes.
+/// Runs `f` on every group of the tree that holds an active particle, in parallel (in
+/// `tree.groups` order; `None` for the others), each with its candidate cache built from the
+/// density pass's list (`None`: a fresh walk for the force pass's pairs) in a per-task
+/// arena: the loop of the field and force passes.
 pub fn map_groups<T: Send>(
     tree: &Tree,
     parts: &Particles,
     domain: &Domain,
     lists: &[Option<CandidateList>],
+    active: Active,
     f: impl for<'b> Fn(&'b Bump, &Candidates<'b>, usize) -> T + Sync,
-) -> Vec<T> {
+) -> Vec<Option<T>> {
     use rayon::prelude::*;
     tree.groups
         .par_iter()
         .zip(lists)
         .map_init(Bump::new, |bump, (&g, list)| {
+            let node = &tree.nodes[g];
+            if !active.any(node.start..node.end) {
+                return None;
+            }
             bump.reset();
             let cands = match list {
                 Some(list) => Candidates::build(bump, list, tree, parts, domain, g),
                 None => gather(bump, tree, parts, domain, g, Search::Mutual { margin: 1.0 }),
             };
-            f(bump, &cands, g)
+            Some(f(bump, &cands, g))
         })
         .collect()
 }

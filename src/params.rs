@@ -129,6 +129,18 @@ pub struct IntegratorParams {
     /// any step and doubled (one bin) only when the time is a multiple of the doubled step
     #[serde(default)]
     pub step_bins: bool,
+    /// individual block steps (spec §11): each particle in its own bin of dt_max/2^n,
+    /// only the active ones evaluated; implies the bins' rules
+    #[serde(default)]
+    pub block_steps: bool,
+    /// with block steps, keep each particle's step within a factor 4 of its neighbours'
+    /// (waking it early if needed); off reproduces sphNG@2015, which has no limiter
+    #[serde(default = "default_true")]
+    pub neighbour_limiter: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 /// `mhd.psi_form`: the evolved cleaning variable (spec §7).

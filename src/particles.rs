@@ -2,6 +2,8 @@
 //! stable ids. Every per-particle array is listed once, in [`Particles::arrays_mut`], so
 //! reordering (Morton sort) and I/O cannot miss one.
 
+use std::ops::Range;
+
 /// Gas particle type (Phantom's igas = 1).
 pub const TYPE_GAS: i8 = 1;
 
@@ -207,5 +209,40 @@ impl Particles {
     /// Bytes of particle state per particle.
     pub fn bytes_per_particle(&mut self) -> usize {
         8 + 1 + 8 * self.arrays_mut().len()
+    }
+}
+
+/// Which particles an evaluation gives new derivatives (spec §11): all of them (global
+/// steps) or the active set of a block step. Inactive particles serve as neighbours only,
+/// with their predicted state, and keep their derivatives.
+#[derive(Clone, Copy, Debug)]
+pub enum Active<'a> {
+    All,
+    Only(&'a [bool]),
+}
+
+impl Active<'_> {
+    /// Whether particle i is active.
+    pub fn has(&self, i: usize) -> bool {
+        match self {
+            Active::All => true,
+            Active::Only(flags) => flags[i],
+        }
+    }
+
+    /// Whether any particle of the index range is active.
+    pub fn any(&self, range: Range<usize>) -> bool {
+        match self {
+            Active::All => !range.is_empty(),
+            Active::Only(flags) => flags[range].iter().any(|&a| a),
+        }
+    }
+
+    /// Active particles among the first n.
+    pub fn count(&self, n: usize) -> usize {
+        match self {
+            Active::All => n,
+            Active::Only(flags) => flags[..n].iter().filter(|&&a| a).count(),
+        }
     }
 }

@@ -10,8 +10,9 @@ use crate::gravity::compute_gravity;
 use crate::integrator::{initial_step, next_step, rkf_step};
 use crate::magnetic::compute_field_gradients;
 use crate::morton;
+use crate::neighbours::CandidateList;
 use crate::params::{Domain, RunParams};
-use crate::particles::Particles;
+use crate::particles::{Active, Particles};
 use crate::sinks::{accrete, sink_gravity, try_create, Accretion};
 use crate::snapshot::{self, list_snapshots, snapshot_path, IntegratorState};
 use crate::tree::Tree;
@@ -49,55 +50,65 @@ pub struct Simulation {
     pub density_stats: DensityStats,
     /// particles accreted by sinks since the caller last drained this
     pub accretions: Vec<Accretion>,
-    tree: Option<Tree>,
+    pub(crate) tree: Option<Tree>,
 }
 
-/// Density then forces at the particles' current state, with the tree refreshed first.
-fn evaluate(
+/// Density then forces of the `active` particles at the current state, with the tree
+/// refreshed first. Returns the density pass's statistics and its candidate lists.
+pub(crate) fn evaluate(
     tree: &mut Tree,
     parts: &mut Particles,
     params: &RunParams,
     kernels: KernelPath,
     counters: &mut Counters,
-) -> Result<DensityStats> {
+    active: Active,
+) -> Result<(DensityStats, Vec<Option<CandidateList>>)> {
     let t0 = Instant::now();
     tree.refresh(parts);
     let t1 = Instant::now();
     let domain = &params.domain;
     let soft = params.gravity.is_some();
     let (stats, lists) = match kernels {
-        KernelPath::Simd => compute_density::<Simd>(parts, tree, domain, &params.density, soft)?,
-        KernelPath::Scalar => compute_density::<f64>(parts, tree, domain, &params.density, soft)?,
+        KernelPath::Simd => {
+            compute_density::<Simd>(parts, tree, domain, &params.density, soft, active)?
+        }
+        KernelPath::Scalar => {
+            compute_density::<f64>(parts, tree, domain, &params.density, soft, active)?
+        }
     };
     tree.refresh(parts);
     if let Some(mhd) = &params.mhd {
         match kernels {
-            KernelPath::Simd => compute_field_gradients::<Simd>(parts, tree, domain, mhd, &lists),
-            KernelPath::Scalar => compute_field_gradients::<f64>(parts, tree, domain, mhd, &lists),
+            KernelPath::Simd => {
+                compute_field_gradients::<Simd>(parts, tree, domain, mhd, &lists, active)
+            }
+            KernelPath::Scalar => {
+                compute_field_gradients::<f64>(parts, tree, domain, mhd, &lists, active)
+            }
         }
     }
     let t3 = Instant::now();
     let fs: ForceStats = match kernels {
-        KernelPath::Simd => compute_forces::<Simd>(parts, tree, domain, params, &lists),
-        KernelPath::Scalar => compute_forces::<f64>(parts, tree, domain, params, &lists),
+        KernelPath::Simd => compute_forces::<Simd>(parts, tree, domain, params, &lists, active),
+        KernelPath::Scalar => compute_forces::<f64>(parts, tree, domain, params, &lists, active),
     };
     let t4 = Instant::now();
     if let Some(g) = &params.gravity {
         match kernels {
-            KernelPath::Simd => compute_gravity::<Simd>(parts, tree, domain, g),
-            KernelPath::Scalar => compute_gravity::<f64>(parts, tree, domain, g),
+            KernelPath::Simd => compute_gravity::<Simd>(parts, tree, domain, g, active),
+            KernelPath::Scalar => compute_gravity::<f64>(parts, tree, domain, g, active),
         };
     }
-    sink_gravity(parts);
+    sink_gravity(parts, active);
     let t5 = Instant::now();
     counters.evaluations += 1;
-    counters.particle_updates += parts.len() as u64;
+    counters.particle_updates += active.count(parts.len()) as u64;
     counters.pairs += fs.pairs;
     counters.tree_seconds += (t1 - t0).as_secs_f64();
     counters.density_seconds += (t3 - t1).as_secs_f64();
     counters.force_seconds += (t4 - t3).as_secs_f64();
     counters.gravity_seconds += (t5 - t4).as_secs_f64();
-    Ok(stats)
+    Ok((stats, lists))
 }
 
 impl Simulation {
@@ -117,11 +128,18 @@ impl Simulation {
     /// Wraps positions into a periodic box, sorts the particles along the Morton curve and
     /// rebuilds the tree.
     pub fn reorder(&mut self) {
+        self.sort(true);
+    }
+
+    /// Sorts the particles along the Morton curve (wrapping positions into a periodic box
+    /// first if `wrap`) and rebuilds the tree. Returns the order applied: new index i holds
+    /// old index order[i].
+    pub(crate) fn sort(&mut self, wrap: bool) -> Vec<usize> {
         let t0 = Instant::now();
         let Domain {
             periodic, min, max, ..
         } = self.params.domain;
-        if periodic {
+        if periodic && wrap {
             let size = self.params.domain.size();
             for d in 0..3 {
                 for x in &mut self.parts.pos[d] {
@@ -129,7 +147,7 @@ impl Simulation {
                 }
             }
         }
-        let (lo, hi) = bounds(&self.parts, periodic.then_some((min, max)));
+        let (lo, hi) = bounds(&self.parts, (periodic && wrap).then_some((min, max)));
         // one cube for the keys, so tree cells are cubes even in thin slabs
         let side = (0..3).map(|d| hi[d] - lo[d]).fold(1e-300, f64::max);
         let size = [side; 3];
@@ -137,6 +155,7 @@ impl Simulation {
         self.parts.permute(&order);
         self.tree = Some(Tree::build(&keys, &self.parts));
         self.counters.tree_seconds += t0.elapsed().as_secs_f64();
+        order
     }
 
     /// The tree of the current particle order (built by [`Simulation::reorder`]).
@@ -153,9 +172,10 @@ impl Simulation {
         tree.refresh(&self.parts);
         let (p, prm) = (&mut self.parts, &self.params);
         let (domain, dens, soft) = (&prm.domain, &prm.density, prm.gravity.is_some());
+        let all = Active::All;
         self.density_stats = match self.kernels {
-            KernelPath::Simd => compute_density::<Simd>(p, tree, domain, dens, soft)?.0,
-            KernelPath::Scalar => compute_density::<f64>(p, tree, domain, dens, soft)?.0,
+            KernelPath::Simd => compute_density::<Simd>(p, tree, domain, dens, soft, all)?.0,
+            KernelPath::Scalar => compute_density::<f64>(p, tree, domain, dens, soft, all)?.0,
         };
         Ok(())
     }
@@ -175,6 +195,14 @@ impl Simulation {
 
     /// Recomputes density and forces at the current state.
     pub fn evaluate(&mut self) -> Result<()> {
+        self.evaluate_active(Active::All)?;
+        self.state.have_derivatives = true;
+        Ok(())
+    }
+
+    /// Recomputes density and forces of the `active` particles at the current state, the
+    /// others serving as neighbours with the values they hold (a block step's evaluation).
+    pub fn evaluate_active(&mut self, active: Active) -> Result<()> {
         if self.tree.is_none() {
             self.reorder();
         }
@@ -185,8 +213,9 @@ impl Simulation {
             &self.params,
             self.kernels,
             &mut self.counters,
-        )?;
-        self.state.have_derivatives = true;
+            active,
+        )?
+        .0;
         Ok(())
     }
 
@@ -200,7 +229,7 @@ impl Simulation {
         let (params, kernels, counters) = (&self.params, self.kernels, &mut self.counters);
         let mut last_stats = DensityStats::default();
         let mut eval = |p: &mut Particles| {
-            last_stats = evaluate(tree, p, params, kernels, counters)?;
+            last_stats = evaluate(tree, p, params, kernels, counters, Active::All)?.0;
             Ok(())
         };
         let wanted = rkf_step(&mut self.parts, &self.params, dt, &mut eval)?;
@@ -230,7 +259,7 @@ impl Simulation {
         let n = self.parts.len();
         let events = accrete(&mut self.parts, self.state.time);
         self.accretions.extend(events);
-        if try_create(&mut self.parts, &self.params, self.state.time).is_ok() {
+        if try_create(&mut self.parts, &self.params, self.state.time, Active::All).is_ok() {
             self.state.have_derivatives = false;
         }
         if self.parts.len() != n {
@@ -245,14 +274,32 @@ impl Simulation {
             self.evaluate()?;
         }
         while self.state.time < target - eps {
-            let dt = self.next_dt().min(target - self.state.time);
-            let lands = self.state.time + dt >= target - eps;
-            self.step(dt)?;
-            if lands {
-                self.state.time = target;
-            }
+            self.advance_once(target)?;
         }
         Ok(())
+    }
+
+    /// One global step, or with block steps one block of up to dt_max, ending no later
+    /// than `limit` and exactly on it when it reaches it. Returns the length advanced.
+    pub fn advance_once(&mut self, limit: f64) -> Result<f64> {
+        let eps = 1e-12 * limit.abs().max(1e-300);
+        let t = self.state.time;
+        let block = self.params.integrator.block_steps;
+        let wanted = if block {
+            self.params.integrator.dt_max
+        } else {
+            self.next_dt()
+        };
+        let dt = wanted.min(limit - t);
+        if block {
+            self.block(dt)?;
+        } else {
+            self.step(dt)?;
+        }
+        if t + dt >= limit - eps {
+            self.state.time = limit;
+        }
+        Ok(dt)
     }
 
     /// The step the integrator asks for next.
@@ -269,7 +316,7 @@ impl Simulation {
 const MIN_STEP_FRACTION: f64 = 1e-12;
 
 /// What most likely forces the step down: the closest pair of sinks, if any.
-fn stall_hint(p: &Particles) -> String {
+pub(crate) fn stall_hint(p: &Particles) -> String {
     let sk = &p.sinks;
     let mut closest: Option<(f64, u64, u64)> = None;
     for a in 0..sk.len() {
@@ -397,15 +444,8 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
     let mut next_log = next_multiple(sim.state.time, prm.dt_log, eps);
     while sim.state.time < prm.t_end - eps {
         let target = next_multiple(sim.state.time, prm.dt_out, eps).min(prm.t_end);
-        let mut dt = sim.next_dt();
-        let hits_output = sim.state.time + dt >= target - eps;
-        if hits_output {
-            dt = target - sim.state.time;
-        }
-        sim.step(dt)?;
-        if hits_output {
-            sim.state.time = target;
-        }
+        let dt = sim.advance_once(target)?;
+        let hits_output = sim.state.time >= target;
         accretion_log.append_values(&accretion_rows(&mut sim.accretions))?;
         if hits_output || prm.dt_log == 0.0 || sim.state.time >= next_log - eps {
             log.append(sim.state.time, &totals(&sim.parts, &sim.params))?;

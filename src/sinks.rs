@@ -5,7 +5,7 @@
 
 use crate::eos::pressure_sound_speed;
 use crate::params::{EosKind, RunParams, SinkParams};
-use crate::particles::Particles;
+use crate::particles::{Active, Particles};
 use lodestar_kernels::cubic::{self, phi_and_dphi};
 use rayon::prelude::*;
 
@@ -118,10 +118,10 @@ fn point_mass(r: f64, h: f64) -> (f64, f64) {
 }
 
 /// Sink–gas and sink–sink gravity (spec §9: unsoftened, as sphNG, unless a sink has a
-/// softening length, which then applies to its pairs). Adds to the gas accelerations and
-/// potentials and sets the sinks' accelerations and potentials. Sums over gas run in fixed
+/// softening length, which then applies to its pairs). Adds to the active gas particles'
+/// accelerations and potentials and sets the sinks' accelerations and potentials. Sums over gas run in fixed
 /// chunks combined in order, so they do not depend on the thread count.
-pub fn sink_gravity(p: &mut Particles) {
+pub fn sink_gravity(p: &mut Particles, active: Active) {
     let ns = p.sinks.len();
     if ns == 0 {
         return;
@@ -134,6 +134,9 @@ pub fn sink_gravity(p: &mut Particles) {
             let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
             let mut a = [0.0; 3];
             let mut phi = 0.0;
+            if !active.has(i) {
+                return (a, phi);
+            }
             for s in 0..ns {
                 let d = sub(x, sinks.position(s));
                 let (g, f) = point_mass(dot(d, d).sqrt(), sinks.h_soft[s]);
@@ -146,6 +149,9 @@ pub fn sink_gravity(p: &mut Particles) {
         })
         .collect();
     for (i, (a, phi)) in gas_terms.into_iter().enumerate() {
+        if !active.has(i) {
+            continue;
+        }
         for d in 0..3 {
             p.acc[d][i] += a[d];
         }
@@ -478,14 +484,19 @@ pub fn creation_candidate(
     Ok((cand, clump, e))
 }
 
-/// Tries to form one sink from the densest eligible gas (every particle active: global
-/// steps). On success the clump is merged into a new sink (its B and ψ dropped with the
-/// particles) and its id is returned.
-pub fn try_create(p: &mut Particles, prm: &RunParams, time: f64) -> Result<u64, Refusal> {
+/// Tries to form one sink from the densest eligible gas, of which the candidate and all its
+/// neighbours must be `active` (at the end of their steps). On success the clump is merged
+/// into a new sink (its B and ψ dropped with the particles) and its id is returned.
+pub fn try_create(
+    p: &mut Particles,
+    prm: &RunParams,
+    time: f64,
+    active: Active,
+) -> Result<u64, Refusal> {
     let Some(sp) = prm.sinks.filter(|s| s.create) else {
         return Err(Refusal::NoCandidate);
     };
-    let (_, clump, _) = creation_candidate(p, prm, &sp, &|_| true).map_err(|(r, _)| r)?;
+    let (_, clump, _) = creation_candidate(p, prm, &sp, &|i| active.has(i)).map_err(|(r, _)| r)?;
     let id = p.sinks.id.iter().max().map_or(0, |m| m + 1);
     let mut clump = clump;
     clump.sort_unstable_by_key(|&i| p.id[i]);

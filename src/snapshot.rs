@@ -194,6 +194,8 @@ fn write_file(
     scalar(&ig, "dt_next", state.dt_next)?;
     scalar(&ig, "have_derivatives", i32::from(state.have_derivatives))?;
     array(&ig, "omega", &reordered(&p.omega, &order))?;
+    // with block steps inactive neighbours keep theirs, so an exact resume needs it
+    array(&ig, "zeta", &reordered(&p.zeta, &order))?;
     array(&ig, "divv", &reordered(&p.divv, &order))?;
     vectors(&ig, "curlv", &p.curlv, &order)?;
     vectors(&ig, "axyz", &p.acc, &order)?;
@@ -329,8 +331,12 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         du: read_vec(&ig, "integrator", "du", 1)?,
         dalpha: read_vec(&ig, "integrator", "dalpha", 1)?,
         dt: read_vec(&pg, "particles", "dt", 1)?,
-        // recomputed by every evaluation
-        zeta: vec![0.0; n],
+        // (snapshots written before it was stored: recomputed by the next evaluation)
+        zeta: if ig.link_exists("zeta") {
+            read_vec(&ig, "integrator", "zeta", 1)?
+        } else {
+            vec![0.0; n]
+        },
         gpot: read_vec(&pg, "particles", "phi", 1)?,
         ..Default::default()
     };

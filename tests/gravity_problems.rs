@@ -26,7 +26,10 @@ fn freefall_radius_reproduces_the_h4_table() {
 #[test]
 fn h4_pressure_free_collapse_follows_the_exact_solution() {
     let times = [0.25, 0.5, 0.75, 0.9];
-    for (t, errs) in times.iter().zip(freefall_errors(10_000, &times).unwrap()) {
+    for (t, errs) in times
+        .iter()
+        .zip(freefall_errors(10_000, &times, false).unwrap().errors)
+    {
         println!("t/t_ff {t}: radius errors (10%, 50%, 90%) {errs:+.4?}");
         let tol = if *t > 0.8 { 0.03 } else { 0.01 };
         assert!(errs.iter().all(|e| e.abs() < tol), "H4 at {t}: {errs:?}");

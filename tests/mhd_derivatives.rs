@@ -8,6 +8,7 @@ use lodestar::force::compute_forces;
 use lodestar::magnetic::cleaning_speed;
 use lodestar::magnetic::compute_field_gradients;
 use lodestar::params::{Formalism, RunParams};
+use lodestar::particles::Active;
 use lodestar::simulation::Simulation;
 use lodestar_kernels::Simd;
 use std::f64::consts::PI;
@@ -229,8 +230,9 @@ fn u11_average_h_reduces_to_standard_for_uniform_h() {
         let tree = sim.tree().clone();
         let lists = vec![None; tree.groups.len()];
         let p = &mut sim.parts;
-        compute_field_gradients::<Simd>(p, &tree, &prm.domain, prm.mhd.as_ref().unwrap(), &lists);
-        compute_forces::<Simd>(p, &tree, &prm.domain, &prm, &lists);
+        let (domain, mhd, all) = (&prm.domain, prm.mhd.as_ref().unwrap(), Active::All);
+        compute_field_gradients::<Simd>(p, &tree, domain, mhd, &lists, all);
+        compute_forces::<Simd>(p, &tree, domain, &prm, &lists, all);
         results.push((p.acc.clone(), p.dbrho.clone(), p.du.clone()));
     }
     let (std_h, avg_h) = (&results[0], &results[1]);

@@ -16,13 +16,15 @@ enum Kind {
     Sod,
     OrszagTang,
     SinkCollapse,
+    /// the same with individual block steps (and the neighbour limiter)
+    SinkCollapseBlocks,
 }
 
 impl Kind {
     /// Snapshot interval; runs go to twice it.
     fn dt_out(self) -> f64 {
         match self {
-            Kind::SinkCollapse => 0.56,
+            Kind::SinkCollapse | Kind::SinkCollapseBlocks => 0.56,
             _ => 0.02,
         }
     }
@@ -34,10 +36,11 @@ fn small_run(dir: &Path, kind: Kind, t_end: f64) {
         Kind::OrszagTang => {
             mhd::orszag_tang(24, Lattice::Closepacked, t_end, Formalism::AverageH).unwrap()
         }
-        Kind::SinkCollapse => {
+        Kind::SinkCollapse | Kind::SinkCollapseBlocks => {
             setup::gravity::freefall(500, Lattice::Cubic, Some(100.0), t_end, 0.1).unwrap()
         }
     };
+    params.integrator.block_steps = matches!(kind, Kind::SinkCollapseBlocks);
     params.run.dt_out = kind.dt_out();
     setup::write_setup(dir, parts, params, false).unwrap();
 }
@@ -98,7 +101,15 @@ fn resumed_run_equals_uninterrupted_run() {
 
 #[test]
 fn self_gravity_and_sinks_are_reproducible_and_resume_exactly() {
-    let kind = Kind::SinkCollapse;
+    sink_collapse_reproducible(Kind::SinkCollapse);
+}
+
+#[test]
+fn block_steps_are_reproducible_and_resume_exactly() {
+    sink_collapse_reproducible(Kind::SinkCollapseBlocks);
+}
+
+fn sink_collapse_reproducible(kind: Kind) {
     let t_end = 2.0 * kind.dt_out();
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     small_run(a.path(), kind, t_end);

@@ -3,7 +3,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use lodestar::params::SinkParams;
-use lodestar::particles::Particles;
+use lodestar::particles::{Active, Particles};
 use lodestar::setup::gravity::gravity_params;
 use lodestar::setup::{fill_lattice, Lattice};
 use lodestar::simulation::Simulation;
@@ -134,7 +134,7 @@ fn s2_one_sink_forms_in_a_cold_sphere_conserving_mass_and_momenta() {
     let m_clump: f64 = clump.iter().map(|&i| p.mass[i]).sum();
     let (n0, m0) = (p.len(), p.mass.iter().sum::<f64>());
     let (mom0, ang0) = (total_momentum(p), total_angular_momentum(p));
-    try_create(&mut sim.parts, &sim.params, 0.0).unwrap();
+    try_create(&mut sim.parts, &sim.params, 0.0, Active::All).unwrap();
     let p = &sim.parts;
     assert_eq!(p.sinks.len(), 1);
     assert_eq!(p.len(), n0 - clump.len());
@@ -211,7 +211,8 @@ fn s2_each_creation_test_refuses_when_its_condition_fails() {
 /// particles keep it to 40 s with global steps; 4000 give 1.0015 t_ff, 1000 give 1.0027.
 #[test]
 fn s3_sink_forms_in_a_collapsing_sphere_at_the_analytic_time() {
-    let (t_form, dm) = sink_formation(1000).unwrap();
+    let s3 = sink_formation(1000, false).unwrap();
+    let (t_form, dm) = (s3.t_form, s3.mass_error);
     println!("sink formed at t/t_ff = {t_form:.4}; mass error at 1.05 t_ff {dm:.2e}");
     assert!((0.99..=1.005).contains(&t_form), "t_form/t_ff = {t_form}");
     assert!(dm < 1e-12);

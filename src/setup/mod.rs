@@ -61,6 +61,8 @@ pub fn adiabatic_params(
             dt_max: t_end.min(dt_out),
             dt_initial: 0.0,
             step_bins: false,
+            block_steps: false,
+            neighbour_limiter: true,
         },
         mhd: None,
         gravity: None,

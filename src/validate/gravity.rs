@@ -6,10 +6,10 @@ use crate::diagnostics::totals;
 use crate::error::Result;
 use crate::gravity::{compute_gravity, direct_sum};
 use crate::params::{GravityBoundary, GravityParams};
-use crate::particles::Particles;
+use crate::particles::{Active, Particles};
 use crate::setup::gravity::{evrard, freefall, gravity_sphere};
 use crate::setup::Lattice;
-use crate::simulation::Simulation;
+use crate::simulation::{Counters, Simulation};
 use crate::snapshot::IntegratorState;
 use lodestar_kernels::Simd;
 
@@ -49,7 +49,7 @@ pub fn tree_gravity(
     for d in 0..3 {
         p.acc[d].fill(0.0);
     }
-    compute_gravity::<Simd>(p, &tree, &sim.params.domain, &prm);
+    compute_gravity::<Simd>(p, &tree, &sim.params.domain, &prm, Active::All);
     let acc = (0..p.len())
         .map(|i| [p.acc[0][i], p.acc[1][i], p.acc[2][i]])
         .collect();
@@ -138,10 +138,21 @@ pub fn measured_free_fall_time(p: &Particles) -> f64 {
     (3.0 * std::f64::consts::PI / (32.0 * rho)).sqrt()
 }
 
-/// H4: errors of the 10%, 50%, 90% mass radii against the exact collapse at each t/t_ff.
-pub fn freefall_errors(n: usize, times: &[f64]) -> Result<Vec<[f64; 3]>> {
-    let (mut p, params) = freefall(n, Lattice::Cubic, None, 1.0, 1.0)?;
+/// What an H4 run gives: the errors of the 10%, 50%, 90% mass radii against the exact
+/// collapse at each t/t_ff, and the work and wall time it took.
+#[derive(Clone, Debug)]
+pub struct FreefallRun {
+    pub errors: Vec<[f64; 3]>,
+    pub counters: Counters,
+    pub wall_seconds: f64,
+}
+
+/// H4 with global or individual block steps (`block`), sampled at each t/t_ff of `times`.
+pub fn freefall_errors(n: usize, times: &[f64], block: bool) -> Result<FreefallRun> {
+    let (mut p, mut params) = freefall(n, Lattice::Cubic, None, 1.0, 1.0)?;
     p.alpha.fill(params.viscosity.alpha);
+    params.integrator.block_steps = block;
+    let wall = std::time::Instant::now();
     let mut sim = Simulation::new(p, params, IntegratorState::START);
     sim.density()?;
     let t_ff = measured_free_fall_time(&sim.parts);
@@ -154,7 +165,11 @@ pub fn freefall_errors(n: usize, times: &[f64]) -> Result<Vec<[f64; 3]>> {
         let exact = freefall_radius(t);
         out.push(std::array::from_fn(|k| r[k] / r0[k] / exact - 1.0));
     }
-    Ok(out)
+    Ok(FreefallRun {
+        errors: out,
+        counters: sim.counters,
+        wall_seconds: wall.elapsed().as_secs_f64(),
+    })
 }
 
 /// H3 figures: the largest relative drift of the total energy up to t_end, the initial
@@ -195,11 +210,22 @@ pub fn evrard_figures(n: usize, t_end: f64) -> Result<EvrardFigures> {
     Ok(f)
 }
 
-/// S3: the formation time of the first sink in units of the measured t_ff (NaN if none by
-/// 1.02 t_ff), and the mass error at 1.05 t_ff.
-pub fn sink_formation(n: usize) -> Result<(f64, f64)> {
-    let (mut p, params) = freefall(n, Lattice::Cubic, Some(1e4), 1.0, 1.0)?;
+/// What an S3 run gives: the formation time of the first sink in units of the measured t_ff
+/// (NaN if none by 1.02 t_ff), the mass error at 1.05 t_ff, and the work and wall time.
+#[derive(Clone, Copy, Debug)]
+pub struct SinkFormation {
+    pub t_form: f64,
+    pub mass_error: f64,
+    pub counters: Counters,
+    pub wall_seconds: f64,
+}
+
+/// S3 with global or block steps.
+pub fn sink_formation(n: usize, block: bool) -> Result<SinkFormation> {
+    let wall = std::time::Instant::now();
+    let (mut p, mut params) = freefall(n, Lattice::Cubic, Some(1e4), 1.0, 1.0)?;
     p.alpha.fill(params.viscosity.alpha);
+    params.integrator.block_steps = block;
     let mut sim = Simulation::new(p, params, IntegratorState::START);
     sim.density()?;
     let t_ff = measured_free_fall_time(&sim.parts);
@@ -217,10 +243,16 @@ pub fn sink_formation(n: usize) -> Result<(f64, f64)> {
     sim.advance_to(1.05 * t_ff)?;
     let p = &sim.parts;
     let m1 = p.mass.iter().sum::<f64>() + p.sinks.mass.iter().sum::<f64>();
-    Ok((t_form, (m1 - m0).abs()))
+    Ok(SinkFormation {
+        t_form,
+        mass_error: (m1 - m0).abs(),
+        counters: sim.counters,
+        wall_seconds: wall.elapsed().as_secs_f64(),
+    })
 }
 
-/// Runs G1 (10³ and 10⁵ particles, θ = 0.3–1), H4 (10⁴), H3 (10⁴ to t = 3) and S3 (4000),
+/// Runs G1 (10³ and 10⁵ particles, θ = 0.3–1), H4 (10⁴), H3 (10⁴ to t = 3), S3 (4000) and S5
+/// (H4 and S3 again with block steps, with the work each scheme took),
 /// printing each figure beside its target; `quick` takes a tenth of the particles.
 pub fn gravity(quick: bool) -> Result<Report> {
     let scale = |n: usize| if quick { n / 10 } else { n };
@@ -267,7 +299,7 @@ pub fn gravity(quick: bool) -> Result<Report> {
     let from = r.checks.len();
     let times = [0.25, 0.5, 0.75, 0.9];
     let n = scale(10_000).max(1000);
-    for (t, errs) in times.iter().zip(freefall_errors(n, &times)?) {
+    for (t, errs) in times.iter().zip(freefall_errors(n, &times, false)?.errors) {
         let tol = if *t > 0.8 { 0.03 } else { 0.01 };
         for (f, e) in [0.1, 0.5, 0.9].iter().zip(errs) {
             r.add(
@@ -311,7 +343,11 @@ pub fn gravity(quick: bool) -> Result<Report> {
 
     let from = r.checks.len();
     let n = scale(4000).max(1000);
-    let (t_form, dm) = sink_formation(n)?;
+    let SinkFormation {
+        t_form,
+        mass_error: dm,
+        ..
+    } = sink_formation(n, false)?;
     r.add(
         format!("S3 N {n}: sink formation t/t_ff"),
         t_form,
@@ -323,6 +359,59 @@ pub fn gravity(quick: bool) -> Result<Report> {
         dm,
         "< 1e-12",
         dm < 1e-12,
+    );
+    show(&r, from);
+    let from = r.checks.len();
+    let n = scale(10_000).max(1000);
+    let times = [0.5, 0.75, 0.9, 0.95];
+    let global = freefall_errors(n, &times, false)?;
+    let blocks = freefall_errors(n, &times, true)?;
+    let worst = global
+        .errors
+        .iter()
+        .zip(&blocks.errors)
+        .flat_map(|(g, b)| (0..3).map(move |k| ((1.0 + b[k]) / (1.0 + g[k]) - 1.0).abs()))
+        .fold(0.0f64, f64::max);
+    r.add(
+        format!("S5 H4 N {n}: block vs global radii to 0.95 t_ff"),
+        worst,
+        "≤ 0.005",
+        worst <= 5e-3,
+    );
+    let updates = |c: &Counters| c.particle_updates as f64;
+    let ratio = updates(&global.counters) / updates(&blocks.counters);
+    r.add(
+        format!(
+            "H4 N {n} to 0.95 t_ff: updates global/block ({:.3e} in {:.1} s / {:.3e} in {:.1} s)",
+            updates(&global.counters),
+            global.wall_seconds,
+            updates(&blocks.counters),
+            blocks.wall_seconds
+        ),
+        ratio,
+        "≥ 3 (issue 5)",
+        ratio >= 3.0,
+    );
+    let n = scale(4000).max(1000);
+    let (g, b) = (sink_formation(n, false)?, sink_formation(n, true)?);
+    let ratio = updates(&g.counters) / updates(&b.counters);
+    r.add(
+        format!(
+            "S3 N {n} to 1.05 t_ff: updates global/block ({:.3e} in {:.1} s / {:.3e} in {:.1} s)",
+            updates(&g.counters),
+            g.wall_seconds,
+            updates(&b.counters),
+            b.wall_seconds
+        ),
+        ratio,
+        "> 1",
+        ratio > 1.0,
+    );
+    r.add(
+        format!("S3 N {n} block steps: sink formation t/t_ff"),
+        b.t_form,
+        "[0.99, 1.005]",
+        (0.99..=1.005).contains(&b.t_form),
     );
     show(&r, from);
     Ok(r)

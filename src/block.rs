@@ -1,0 +1,583 @@
+//! Individual block timesteps for the RKF1(2) scheme (Bate, Bonnell & Price 1995; sphNG;
+//! spec equations.md §11). A block of length Δt_max is cut into 2^(MAX_BIN+1) ticks; a
+//! particle in bin n steps 2^(MAX_BIN+1−n) ticks from a start that is a multiple of its step,
+//! so every step ends on the block's end. A particle is active at the midpoint of its step
+//! (the RKF predictor, k2) and at its end (y1, k3 = the next step's k1); only active
+//! particles get new density and forces, the others are predicted to the tick from their
+//! last derivatives. Steps shrink to the bin the criteria ask for at any step end and grow
+//! by one bin when synchronised with the doubled step; no step is rejected. The neighbour
+//! limiter (on by default; not in the paper) keeps every particle within a factor 4 of its
+//! neighbours' steps, waking a particle early when a neighbour drops below that. Sinks
+//! share one step at their own tolerance, never longer than the shortest gas step, and
+//! accrete (and new sinks form) at its ends.
+
+use crate::eos::evolves_u;
+use crate::error::{Error, Result};
+use crate::integrator::{
+    bin_of, bin_step, evolved, initial_particle_step, sink_error_step, wanted_step, Bounds, F21,
+    F22, MAX_BIN, U_SLOT,
+};
+use crate::neighbours::{find, CandidateList, Candidates, Search};
+use crate::params::{Domain, RunParams};
+use crate::particles::{Active, Particles};
+use crate::simulation::{evaluate, stall_hint, Simulation};
+use crate::sinks::{accrete, try_create};
+use crate::tree::Tree;
+use bumpalo::Bump;
+use lodestar_kernels::min_image;
+use rayon::prelude::*;
+
+/// Ticks in a block: the step of bin 0.
+const BLOCK_TICKS: u64 = 1 << (MAX_BIN + 1);
+
+/// Bins a particle may differ from its neighbours by under the limiter (a factor 2² = 4).
+const LIMITER_BINS: u32 = 2;
+
+/// The step of bin n in ticks.
+fn ticks(bin: u32) -> u64 {
+    BLOCK_TICKS >> bin
+}
+
+/// The bin after a step of bin `bin` that ended at `tick`, when the criteria ask for
+/// `wanted` (spec §11): the bin of `wanted` if that is shorter than 0.97 of the step, one
+/// bin longer if `wanted` allows twice the step and the tick is a multiple of it, else the
+/// same; then deepened until the step divides the tick (after a step cut short).
+fn next_bin(bin: u32, wanted: f64, tick: u64, length: f64) -> u32 {
+    let step = bin_step(bin, length);
+    let mut n = if wanted < 0.97 * step {
+        bin_of(wanted, length).max(bin)
+    } else if wanted >= 2.0 * step && bin > 0 && tick.is_multiple_of(ticks(bin - 1)) {
+        bin - 1
+    } else {
+        bin
+    };
+    while n < MAX_BIN && !tick.is_multiple_of(ticks(n)) {
+        n += 1;
+    }
+    debug_assert!(
+        tick.is_multiple_of(ticks(n)),
+        "a step ends off the bins' grid"
+    );
+    n
+}
+
+/// Where a particle or the sinks stand within their step.
+#[derive(Clone, Copy, Debug)]
+struct Phase {
+    bin: u32,
+    /// tick the step started at
+    start: u64,
+    /// whether the midpoint derivatives k2 are known
+    has_k2: bool,
+}
+
+impl Phase {
+    /// The tick of the next event: the midpoint, or the end once k2 is known.
+    fn next_event(&self) -> u64 {
+        let step = ticks(self.bin);
+        self.start + if self.has_k2 { step } else { step / 2 }
+    }
+
+    /// Prediction weights at `tick` (time τ since the start, w1, w2 with y = y0 + τ (w1 k1 +
+    /// w2 k2)) and the half step; at the end this is the RKF1(2) update, at the midpoint
+    /// the predictor.
+    fn weights(&self, tick: u64, unit: f64) -> (f64, f64, f64, f64) {
+        let tau = (tick - self.start) as f64 * unit;
+        let half = (ticks(self.bin) / 2) as f64 * unit;
+        if self.has_k2 {
+            (tau, F21, F22, half)
+        } else {
+            (tau, 1.0, 0.0, half)
+        }
+    }
+}
+
+/// The gas state of the block scheme: each particle's phase and the start values and
+/// derivatives of its current step, in the particle order (permuted and filtered with it).
+struct GasSteps {
+    id: Vec<u64>,
+    phase: Vec<Phase>,
+    x0: [Vec<f64>; 3],
+    h0: Vec<f64>,
+    /// ∇·v at the start and the midpoint (h is predicted with dh/dt = h ∇·v/3)
+    divv: [Vec<f64>; 2],
+    /// y0, k1 and k2 of every evolved variable, in the integrator's order
+    vars: Vec<[Vec<f64>; 3]>,
+    bounds: Vec<Bounds>,
+    /// particles the limiter wakes: they end their step at the next tick
+    woken: Vec<bool>,
+}
+
+impl GasSteps {
+    fn capture(p: &mut Particles, prm: &RunParams, phase: Vec<Phase>) -> Self {
+        let (vars, bounds) = evolved(p, prm)
+            .into_iter()
+            .map(|(y, k, b)| ([y.clone(), k.clone(), vec![0.0; y.len()]], b))
+            .unzip();
+        GasSteps {
+            id: p.id.clone(),
+            phase,
+            x0: p.pos.clone(),
+            h0: p.h.clone(),
+            divv: [p.divv.clone(), p.divv.clone()],
+            vars,
+            bounds,
+            woken: vec![false; p.len()],
+        }
+    }
+
+    /// Every f64 array, for permuting and filtering.
+    fn arrays_mut(&mut self) -> Vec<&mut Vec<f64>> {
+        let mut out: Vec<&mut Vec<f64>> = self.x0.iter_mut().collect();
+        out.push(&mut self.h0);
+        out.extend(self.divv.iter_mut());
+        for v in &mut self.vars {
+            out.extend(v.iter_mut());
+        }
+        out
+    }
+
+    fn permute(&mut self, order: &[usize]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            *v = order.iter().map(|&i| v[i]).collect();
+        }
+        apply(&mut self.id, order);
+        apply(&mut self.phase, order);
+        apply(&mut self.woken, order);
+        for a in self.arrays_mut() {
+            apply(a, order);
+        }
+    }
+
+    /// Drops the entries of particles no longer in `p` (accreted), whose order is kept.
+    fn follow_removals(&mut self, p: &Particles) {
+        if self.id.len() == p.len() {
+            return;
+        }
+        let mut remaining = p.id.iter().peekable();
+        let keep: Vec<bool> = self
+            .id
+            .iter()
+            .map(|id| {
+                let kept = remaining.peek() == Some(&id);
+                if kept {
+                    remaining.next();
+                }
+                kept
+            })
+            .collect();
+        fn apply<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut k = keep.iter();
+            v.retain(|_| *k.next().expect("one flag per entry"));
+        }
+        apply(&mut self.id, &keep);
+        apply(&mut self.phase, &keep);
+        apply(&mut self.woken, &keep);
+        for a in self.arrays_mut() {
+            apply(a, &keep);
+        }
+    }
+
+    /// Predicts every particle to `tick`: x, h, ρ(h) and the evolved variables (exactly the
+    /// RKF1(2) predictor at a midpoint and update at an end).
+    fn predict(&self, p: &mut Particles, prm: &RunParams, tick: u64, unit: f64) {
+        let w: Vec<(f64, f64, f64, f64)> = self
+            .phase
+            .par_iter()
+            .map(|ph| ph.weights(tick, unit))
+            .collect();
+        for d in 0..3 {
+            let [v0, a1, _] = &self.vars[d];
+            p.pos[d].par_iter_mut().enumerate().for_each(|(i, x)| {
+                let (tau, w1, w2, half) = w[i];
+                let v_mid = v0[i] + half * a1[i];
+                *x = self.x0[d][i] + tau * (w1 * v0[i] + w2 * v_mid);
+            });
+        }
+        let hfact = prm.density.hfact;
+        let [d0, d2] = &self.divv;
+        p.h.par_iter_mut()
+            .zip(p.rho.par_iter_mut())
+            .zip(&p.mass)
+            .enumerate()
+            .for_each(|(i, ((h, rho), m))| {
+                let (tau, w1, w2, _) = w[i];
+                *h = self.h0[i] * (tau * (w1 * d0[i] + w2 * d2[i]) / 3.0).exp();
+                *rho = m * (hfact / *h).powi(3);
+            });
+        for ((y, _, _), ([y0, k1, k2], bounds)) in evolved(p, prm)
+            .into_iter()
+            .zip(self.vars.iter().zip(&self.bounds))
+        {
+            let (lo, hi) = bounds.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+            y.par_iter_mut().enumerate().for_each(|(i, y)| {
+                let (tau, w1, w2, _) = w[i];
+                *y = (y0[i] + tau * (w1 * k1[i] + w2 * k2[i])).clamp(lo, hi);
+            });
+        }
+    }
+
+    /// Keeps the current derivatives of the particles at their midpoint as k2.
+    fn record_midpoints(&mut self, p: &mut Particles, prm: &RunParams, mids: &[bool]) {
+        for ((_, k, _), [_, _, k2]) in evolved(p, prm).into_iter().zip(&mut self.vars) {
+            k2.par_iter_mut()
+                .zip(k.par_iter())
+                .zip(mids)
+                .for_each(|((k2, k), &m)| {
+                    if m {
+                        *k2 = *k;
+                    }
+                });
+        }
+        for (i, &m) in mids.iter().enumerate() {
+            if m {
+                self.divv[1][i] = p.divv[i];
+                self.phase[i].has_k2 = true;
+            }
+        }
+    }
+
+    /// Starts new steps at `tick` for the particles that ended one: y0, k1 from the current
+    /// state and derivatives, in the bins already set.
+    fn restart(&mut self, p: &mut Particles, prm: &RunParams, ends: &[bool], tick: u64) {
+        for ((y, k, _), [y0, k1, _]) in evolved(p, prm).into_iter().zip(&mut self.vars) {
+            for (i, &e) in ends.iter().enumerate() {
+                if e {
+                    y0[i] = y[i];
+                    k1[i] = k[i];
+                }
+            }
+        }
+        for (i, &e) in ends.iter().enumerate() {
+            if e {
+                for d in 0..3 {
+                    self.x0[d][i] = p.pos[d][i];
+                }
+                self.h0[i] = p.h[i];
+                self.divv[0][i] = p.divv[i];
+                self.phase[i].start = tick;
+                self.phase[i].has_k2 = false;
+            }
+        }
+    }
+}
+
+/// The sinks' common step and the start values and derivatives of it.
+struct SinkSteps {
+    phase: Phase,
+    x0: [Vec<f64>; 3],
+    v0: [Vec<f64>; 3],
+    a1: [Vec<f64>; 3],
+    a2: [Vec<f64>; 3],
+}
+
+impl SinkSteps {
+    fn capture(p: &Particles, phase: Phase) -> Self {
+        let sk = &p.sinks;
+        SinkSteps {
+            phase,
+            x0: sk.pos.clone(),
+            v0: sk.vel.clone(),
+            a1: sk.acc.clone(),
+            a2: sk.acc.clone(),
+        }
+    }
+
+    fn predict(&self, p: &mut Particles, tick: u64, unit: f64) {
+        let (tau, w1, w2, half) = self.phase.weights(tick, unit);
+        let sk = &mut p.sinks;
+        for d in 0..3 {
+            for j in 0..sk.len() {
+                let v_mid = self.v0[d][j] + half * self.a1[d][j];
+                sk.pos[d][j] = self.x0[d][j] + tau * (w1 * self.v0[d][j] + w2 * v_mid);
+                sk.vel[d][j] = self.v0[d][j] + tau * (w1 * self.a1[d][j] + w2 * self.a2[d][j]);
+            }
+        }
+    }
+}
+
+/// Per tick: which particles are at a midpoint and which end a step (its end, or woken: a
+/// woken particle ends at the first tick on which a step of the deepest bin can start).
+fn events(phase: &[Phase], woken: &[bool], tick: u64) -> (Vec<bool>, Vec<bool>) {
+    let can_restart = tick.is_multiple_of(ticks(MAX_BIN));
+    phase
+        .par_iter()
+        .zip(woken)
+        .map(|(ph, &w)| {
+            let at_event = ph.next_event() == tick;
+            let end = (w && can_restart) || (at_event && ph.has_k2);
+            (at_event && !end, end)
+        })
+        .unzip()
+}
+
+impl Simulation {
+    /// Advances by `length` with individual block steps, from a time at which every particle
+    /// is synchronised (the start of a run, or the end of the previous block) to the next;
+    /// bins are fractions of `length`. Sink accretion and creation happen inside.
+    pub fn block(&mut self, length: f64) -> Result<()> {
+        if !self.state.have_derivatives {
+            self.evaluate()?;
+        }
+        self.sort(true);
+        let n = self.parts.len();
+        let unit = length / BLOCK_TICKS as f64;
+        let t_start = self.state.time;
+        let prm = self.params.clone();
+        let bins: Vec<Phase> = (0..n)
+            .map(|i| {
+                let dt = if self.parts.dt[i] > 0.0 {
+                    self.parts.dt[i]
+                } else {
+                    initial_particle_step(&self.parts, &prm, i)
+                };
+                Phase {
+                    bin: bin_of(dt, length),
+                    start: 0,
+                    has_k2: false,
+                }
+            })
+            .collect();
+        let deepest = |phase: &[Phase]| phase.iter().map(|p| p.bin).max().unwrap_or(0);
+        let sink_phase = |bin: u32| Phase {
+            bin,
+            start: 0,
+            has_k2: false,
+        };
+        let sink_bin = if self.state.dt_next > 0.0 {
+            bin_of(self.state.dt_next, length).max(deepest(&bins))
+        } else {
+            deepest(&bins)
+        };
+        let mut gas = GasSteps::capture(&mut self.parts, &prm, bins);
+        let mut sinks = SinkSteps::capture(&self.parts, sink_phase(sink_bin));
+        let mut tick = 0u64;
+        let evolve_u = evolves_u(&prm.eos);
+        let floor = bin_step(MAX_BIN, length);
+        while tick < BLOCK_TICKS {
+            let gas_next = gas
+                .phase
+                .par_iter()
+                .map(Phase::next_event)
+                .min()
+                .unwrap_or(BLOCK_TICKS);
+            let have_sinks = !self.parts.sinks.is_empty();
+            tick = if have_sinks {
+                gas_next.min(sinks.phase.next_event())
+            } else {
+                gas_next
+            };
+            let time = t_start + tick as f64 * unit;
+            let (mids, ends) = events(&gas.phase, &gas.woken, tick);
+            let active: Vec<bool> = mids.iter().zip(&ends).map(|(m, e)| m | e).collect();
+            gas.predict(&mut self.parts, &prm, tick, unit);
+            sinks.predict(&mut self.parts, tick, unit);
+            self.state.time = time;
+            let tree = self.tree.as_mut().expect("tree built");
+            let (stats, lists) = evaluate(
+                tree,
+                &mut self.parts,
+                &prm,
+                self.kernels,
+                &mut self.counters,
+                Active::Only(&active),
+            )?;
+            self.density_stats = stats;
+            gas.record_midpoints(&mut self.parts, &prm, &mids);
+            // new bins for the particles that ended a step
+            let p = &self.parts;
+            let new_bins: Vec<Option<u32>> = (0..p.len())
+                .into_par_iter()
+                .map(|i| {
+                    if !ends[i] {
+                        return Ok(None);
+                    }
+                    let ph = gas.phase[i];
+                    let (tau, ..) = ph.weights(tick, unit);
+                    let v0 = std::array::from_fn(|d| gas.vars[d][0][i]);
+                    let a0 = std::array::from_fn(|d| gas.vars[d][1][i]);
+                    let du0 = evolve_u.then(|| gas.vars[U_SLOT][1][i]);
+                    let wanted = wanted_step(p, &prm, i, tau, v0, a0, du0);
+                    if wanted.is_nan() || wanted < floor {
+                        return Err(Error::Physics(format!(
+                            "the timestep of particle {} fell to {wanted:.3e} at t = {time:.6e} (below {floor:.1e}): {}",
+                            p.id[i],
+                            stall_hint(p)
+                        )));
+                    }
+                    Ok(Some(next_bin(ph.bin, wanted, tick, length)))
+                })
+                .collect::<Result<_>>()?;
+            for (ph, b) in gas.phase.iter_mut().zip(&new_bins) {
+                if let Some(b) = b {
+                    ph.bin = *b;
+                }
+            }
+            // a wake is spent once the particle has ended its step
+            gas.woken.iter_mut().zip(&ends).for_each(|(w, &e)| *w &= !e);
+            if prm.integrator.neighbour_limiter {
+                let tree = self.tree.as_ref().expect("tree built");
+                let GasSteps { phase, woken, .. } = &mut gas;
+                limit_steps(tree, &self.parts, &prm.domain, &ends, lists, phase, woken);
+            }
+            gas.restart(&mut self.parts, &prm, &ends, tick);
+            // the sinks: at their step's midpoint keep k2, at its end choose the next step,
+            // accrete and try to form a new sink from gas at the end of its step
+            let sink_mid = have_sinks && tick == sinks.phase.next_event() && !sinks.phase.has_k2;
+            let sink_end = have_sinks && tick == sinks.phase.next_event() && sinks.phase.has_k2;
+            if sink_mid {
+                sinks.a2 = self.parts.sinks.acc.clone();
+                sinks.phase.has_k2 = true;
+            }
+            let mut restart_sinks = None;
+            if sink_end {
+                let (tau, ..) = sinks.phase.weights(tick, unit);
+                let wanted = sink_error_step(&self.parts, &prm, &sinks.v0, &sinks.a1, tau);
+                let bin = next_bin(sinks.phase.bin, wanted, tick, length);
+                restart_sinks = Some(bin);
+                let events = accrete(&mut self.parts, time);
+                self.accretions.extend(events);
+            }
+            if (!have_sinks || sink_end)
+                && try_create(&mut self.parts, &prm, time, Active::Only(&ends)).is_ok()
+            {
+                restart_sinks.get_or_insert(0);
+            }
+            if self.parts.len() != gas.id.len() {
+                gas.follow_removals(&self.parts);
+                let order = self.sort(false);
+                gas.permute(&order);
+            }
+            if let Some(bin) = restart_sinks {
+                // never longer than the shortest gas step, and a divisor of the tick
+                let mut bin = bin.max(deepest(&gas.phase));
+                while bin < MAX_BIN && !tick.is_multiple_of(ticks(bin)) {
+                    bin += 1;
+                }
+                sinks = SinkSteps::capture(
+                    &self.parts,
+                    Phase {
+                        bin,
+                        start: tick,
+                        has_k2: false,
+                    },
+                );
+            }
+            self.state.step += 1;
+        }
+        for (dt, ph) in self.parts.dt.iter_mut().zip(&gas.phase) {
+            *dt = bin_step(ph.bin, length);
+        }
+        self.state.dt_next = if self.parts.sinks.is_empty() {
+            0.0
+        } else {
+            bin_step(sinks.phase.bin, length)
+        };
+        self.state.time = t_start + length;
+        self.state.have_derivatives = true;
+        Ok(())
+    }
+}
+
+/// Passes of the limiter at most per tick: a chain of particles ending together can need
+/// more than one to settle.
+const LIMITER_PASSES: usize = 4;
+
+/// The neighbour limiter: every particle that ended a step takes a bin no more than
+/// [`LIMITER_BINS`] longer than any neighbour's (r < 2 max(h_a, h_b)), and wakes every
+/// neighbour whose step is more than that longer than its own. The neighbours come from the
+/// density pass's candidate lists of the tick (a fresh walk where it dropped them). Gather per group, merged in
+/// group order, so the outcome does not depend on the thread count.
+fn limit_steps(
+    tree: &Tree,
+    p: &Particles,
+    domain: &Domain,
+    ends: &[bool],
+    density_lists: Vec<Option<CandidateList>>,
+    phase: &mut [Phase],
+    woken: &mut [bool],
+) {
+    // only a particle more than LIMITER_BINS from the shallowest or the deepest bin can be
+    // capped or wake a neighbour
+    let (shallowest, deepest) = phase
+        .par_iter()
+        .map(|ph| (ph.bin, ph.bin))
+        .reduce(|| (u32::MAX, 0), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+    let all_ends = ends;
+    let ends: Vec<bool> = ends
+        .par_iter()
+        .zip(phase.par_iter())
+        .map(|(&e, ph)| {
+            e && (ph.bin > shallowest + LIMITER_BINS || ph.bin + LIMITER_BINS < deepest)
+        })
+        .collect();
+    let ends = &ends[..];
+    // the density pass's lists cover these pairs where it kept them
+    let lists: Vec<Option<CandidateList>> = tree
+        .groups
+        .par_iter()
+        .zip(density_lists)
+        .map(|(&g, kept)| {
+            let node = &tree.nodes[g];
+            if !ends[node.start..node.end].iter().any(|&e| e) {
+                return None;
+            }
+            kept.or_else(|| Some(find(tree, p, domain, g, Search::Mutual { margin: 1.0 })))
+        })
+        .collect();
+    // the neighbours of every particle that ends a step, per group
+    let neighbours: Vec<Vec<(usize, Vec<usize>)>> = tree
+        .groups
+        .par_iter()
+        .zip(&lists)
+        .map_init(Bump::new, |bump, (&g, list)| {
+            let Some(list) = list else {
+                return Vec::new();
+            };
+            bump.reset();
+            let node = &tree.nodes[g];
+            let cands = Candidates::build(bump, list, tree, p, domain, g);
+            let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
+            (node.start..node.end)
+                .filter(|&a| ends[a])
+                .map(|a| {
+                    let xa = cands.relative(p, domain, a);
+                    let h_a = p.h[a];
+                    let mut near = Vec::new();
+                    cands.for_each_reachable(xa, h_a, true, &periods, |ch| {
+                        for c in ch.start..ch.end {
+                            let b = cands.idx[c];
+                            let r2: f64 = (0..3)
+                                .map(|d| min_image(xa[d] - cands.pos[d][c], periods[d]).powi(2))
+                                .sum();
+                            if r2 < (2.0 * h_a.max(p.h[b])).powi(2) {
+                                near.push(b);
+                            }
+                        }
+                    });
+                    (a, near)
+                })
+                .collect()
+        })
+        .collect();
+    // caps to a fixed point (a chain of particles ending together can need several passes)
+    for _ in 0..LIMITER_PASSES {
+        let mut changed = false;
+        for (a, near) in neighbours.iter().flatten() {
+            let deepest = near.iter().map(|&b| phase[b].bin).max().unwrap_or(0);
+            let bin = phase[*a].bin.max(deepest.saturating_sub(LIMITER_BINS));
+            changed |= bin != phase[*a].bin;
+            phase[*a].bin = bin;
+        }
+        if !changed {
+            break;
+        }
+    }
+    for (a, near) in neighbours.iter().flatten() {
+        for &b in near {
+            if !all_ends[b] && phase[b].bin + LIMITER_BINS < phase[*a].bin {
+                woken[b] = true;
+            }
+        }
+    }
+}
