@@ -149,10 +149,11 @@ impl GasSteps {
         }
     }
 
-    /// Drops the entries of particles no longer in `p` (accreted), whose order is kept.
-    fn follow_removals(&mut self, p: &Particles) {
+    /// Drops the entries of particles no longer in `p` (accreted), whose order is kept, and
+    /// returns which entries were kept (None if none was dropped).
+    fn follow_removals(&mut self, p: &Particles) -> Option<Vec<bool>> {
         if self.id.len() == p.len() {
-            return;
+            return None;
         }
         let mut remaining = p.id.iter().peekable();
         let keep: Vec<bool> = self
@@ -176,6 +177,7 @@ impl GasSteps {
         for a in self.arrays_mut() {
             apply(a, &keep);
         }
+        Some(keep)
     }
 
     /// Predicts every particle to `tick`: x, h, ρ(h) and the evolved variables (exactly the
@@ -430,6 +432,8 @@ impl Simulation {
                 sinks.phase.has_k2 = true;
             }
             let mut restart_sinks = None;
+            let mut ends = ends;
+            let mut removed = false;
             if sink_end {
                 let (tau, ..) = sinks.phase.weights(tick, unit);
                 let wanted = sink_error_step(&self.parts, &prm, &sinks.v0, &sinks.a1, tau);
@@ -437,14 +441,20 @@ impl Simulation {
                 restart_sinks = Some(bin);
                 let events = accrete(&mut self.parts, time);
                 self.accretions.extend(events);
+                // the creation test below reads the flags of the particles left
+                if let Some(keep) = gas.follow_removals(&self.parts) {
+                    let mut k = keep.iter();
+                    ends.retain(|_| *k.next().expect("one flag per particle"));
+                    removed = true;
+                }
             }
             if (!have_sinks || sink_end)
                 && try_create(&mut self.parts, &prm, time, Active::Only(&ends)).is_ok()
             {
                 restart_sinks.get_or_insert(0);
             }
-            if self.parts.len() != gas.id.len() {
-                gas.follow_removals(&self.parts);
+            removed |= gas.follow_removals(&self.parts).is_some();
+            if removed {
                 let order = self.sort(false);
                 gas.permute(&order);
             }
@@ -579,5 +589,43 @@ fn limit_steps(
                 woken[b] = true;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn next_bin_follows_the_sphng_rules() {
+        let length = 1.0;
+        let step = |n: u32| bin_step(n, length);
+        // shrink at any step end, to the bin of the wanted step
+        assert_eq!(next_bin(3, 0.3 * step(3), ticks(3), length), 5);
+        // keep the bin between 0.97 and 2 steps
+        assert_eq!(next_bin(3, 1.5 * step(3), ticks(3), length), 3);
+        // grow one bin only where the tick is a multiple of the doubled step
+        assert_eq!(next_bin(3, 8.0 * step(3), ticks(2), length), 2);
+        assert_eq!(next_bin(3, 8.0 * step(3), 3 * ticks(3), length), 3);
+        assert_eq!(next_bin(0, 8.0, 0, length), 0);
+        // a step cut short (woken) deepens until its step divides the tick
+        assert_eq!(next_bin(3, step(3), ticks(3) + ticks(6), length), 6);
+    }
+
+    #[test]
+    fn phases_step_through_midpoint_and_end() {
+        let ph = Phase {
+            bin: 4,
+            start: 2 * ticks(4),
+            has_k2: false,
+        };
+        assert_eq!(ph.next_event(), 2 * ticks(4) + ticks(5));
+        let (tau, w1, w2, half) = ph.weights(ph.next_event(), 1.0 / BLOCK_TICKS as f64);
+        assert_eq!((tau, w1, w2), (bin_step(5, 1.0), 1.0, 0.0));
+        assert_eq!(half, bin_step(5, 1.0));
+        let ph = Phase { has_k2: true, ..ph };
+        assert_eq!(ph.next_event(), 3 * ticks(4));
+        let (tau, w1, w2, _) = ph.weights(ph.next_event(), 1.0 / BLOCK_TICKS as f64);
+        assert_eq!((tau, w1, w2), (bin_step(4, 1.0), F21, F22));
     }
 }

@@ -341,13 +341,19 @@ pub(crate) fn initial_particle_step(p: &Particles, prm: &RunParams, i: usize) ->
     dt.min(ip.dt_max)
 }
 
-/// The first global step: the shortest first step of any particle.
+/// The first global step: the shortest first step of any particle (`dt_initial`, or
+/// `dt_max`, without gas).
 pub fn initial_step(p: &Particles, prm: &RunParams) -> f64 {
     let ip = prm.integrator;
+    let no_gas = if ip.dt_initial > 0.0 {
+        ip.dt_initial.min(ip.dt_max)
+    } else {
+        ip.dt_max
+    };
     let dt = (0..p.len())
         .into_par_iter()
         .map(|i| initial_particle_step(p, prm, i))
-        .reduce(|| ip.dt_max, f64::min);
+        .reduce(|| no_gas, f64::min);
     if ip.step_bins {
         bin_step(bin_of(dt, ip.dt_max), ip.dt_max)
     } else {

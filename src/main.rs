@@ -98,7 +98,8 @@ enum Command {
     },
     /// Run a validation suite at full resolution and print each figure beside its target
     /// (`mhd`: tests.md M1, M3, M4, M5, M7, a few hours on 2 cores, `--quick` ~1/10;
-    /// `gravity`: G1, H4, H3, S3, about 20 minutes, `--quick` a tenth of the particles)
+    /// `gravity`: G1, H4, H3, S3 and S5 (block against global steps), about half an hour,
+    /// `--quick` a tenth of the particles)
     Validate {
         /// which suite
         #[arg(value_parser = ["mhd", "gravity"])]

@@ -378,34 +378,39 @@ pub fn gravity(quick: bool) -> Result<Report> {
         "≤ 0.005",
         worst <= 5e-3,
     );
-    let updates = |c: &Counters| c.particle_updates as f64;
-    let ratio = updates(&global.counters) / updates(&blocks.counters);
-    r.add(
-        format!(
-            "H4 N {n} to 0.95 t_ff: updates global/block ({:.3e} in {:.1} s / {:.3e} in {:.1} s)",
-            updates(&global.counters),
-            global.wall_seconds,
-            updates(&blocks.counters),
-            blocks.wall_seconds
-        ),
-        ratio,
-        "≥ 3 (issue 5)",
-        ratio >= 3.0,
+    // the work of both schemes: particle-updates and wall time, global over block
+    let work =
+        |r: &mut Report, what: String, g: (&Counters, f64), b: (&Counters, f64), min: f64| {
+            let updates = |c: &Counters| c.particle_updates as f64;
+            let ratio = updates(g.0) / updates(b.0);
+            r.add(
+                format!(
+                    "{what}: updates global/block ({:.3e} in {:.1} s / {:.3e} in {:.1} s)",
+                    updates(g.0),
+                    g.1,
+                    updates(b.0),
+                    b.1
+                ),
+                ratio,
+                format!("≥ {min}"),
+                ratio >= min,
+            );
+        };
+    work(
+        &mut r,
+        format!("H4 N {n} to 0.95 t_ff"),
+        (&global.counters, global.wall_seconds),
+        (&blocks.counters, blocks.wall_seconds),
+        3.0,
     );
     let n = scale(4000).max(1000);
     let (g, b) = (sink_formation(n, false)?, sink_formation(n, true)?);
-    let ratio = updates(&g.counters) / updates(&b.counters);
-    r.add(
-        format!(
-            "S3 N {n} to 1.05 t_ff: updates global/block ({:.3e} in {:.1} s / {:.3e} in {:.1} s)",
-            updates(&g.counters),
-            g.wall_seconds,
-            updates(&b.counters),
-            b.wall_seconds
-        ),
-        ratio,
-        "> 1",
-        ratio > 1.0,
+    work(
+        &mut r,
+        format!("S3 N {n} to 1.05 t_ff"),
+        (&g.counters, g.wall_seconds),
+        (&b.counters, b.wall_seconds),
+        1.0,
     );
     r.add(
         format!("S3 N {n} block steps: sink formation t/t_ff"),
