@@ -8,8 +8,9 @@
 //! by one bin when synchronised with the doubled step; no step is rejected. The neighbour
 //! limiter (on by default; not in the paper) keeps every particle within a factor 4 of its
 //! neighbours' steps, waking a particle early when a neighbour drops below that. Sinks
-//! share one step at their own tolerance, never longer than the shortest gas step, and
-//! accrete (and new sinks form) at its ends.
+//! share one step at their own tolerance, never longer than the shortest gas step; they
+//! accrete on every tick (a sink that gains mass ends its step there), and new sinks form
+//! at the sinks' step ends.
 
 use crate::eos::evolves_u;
 use crate::error::{Error, Result};
@@ -434,12 +435,16 @@ impl Simulation {
             let mut restart_sinks = None;
             let mut ends = ends;
             let mut removed = false;
-            if sink_end {
+            if have_sinks {
+                // accretion on every tick: gas inside r_acc goes at once, and a sink that
+                // gains mass mid-step ends its step here (its next one starts from the
+                // merged state)
                 let (tau, ..) = sinks.phase.weights(tick, unit);
                 let wanted = sink_error_step(&self.parts, &prm, &sinks.v0, &sinks.a1, tau);
-                let bin = next_bin(sinks.phase.bin, wanted, tick, length);
-                restart_sinks = Some(bin);
                 let events = accrete(&mut self.parts, time);
+                if sink_end || !events.is_empty() {
+                    restart_sinks = Some(next_bin(sinks.phase.bin, wanted, tick, length));
+                }
                 self.accretions.extend(events);
                 // the creation test below reads the flags of the particles left
                 if let Some(keep) = gas.follow_removals(&self.parts) {
@@ -448,7 +453,7 @@ impl Simulation {
                     removed = true;
                 }
             }
-            if (!have_sinks || sink_end)
+            if (!have_sinks || restart_sinks.is_some())
                 && try_create(&mut self.parts, &prm, time, Active::Only(&ends)).is_ok()
             {
                 restart_sinks.get_or_insert(0);
