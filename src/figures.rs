@@ -158,8 +158,14 @@ pub fn cylinder(runs: &[PathBuf], times: &[f64], out: &Path) -> Result<Vec<PathB
             panels.push((img, axes));
         }
     }
-    // one colour scale for every panel, from the first (t = 0) panel's range
-    let range = value_range(&panels[0].0, true);
+    // one colour scale for every panel: up to the densest, three decades deep at most
+    let range = panels
+        .iter()
+        .map(|(img, _)| value_range(img, true))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, r| {
+            (a.0.min(r.0), a.1.max(r.1))
+        });
+    let range = (range.0.max(range.1 - 3.0), range.1);
     let fig1 = out.join("fig1_density.png");
     {
         let (cols, rows) = (times.len().max(1), runs.len().max(1));
