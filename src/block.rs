@@ -20,7 +20,7 @@ use crate::integrator::{
 };
 use crate::neighbours::{find, CandidateList, Candidates, Search};
 use crate::params::{Domain, RunParams};
-use crate::particles::{Active, Particles};
+use crate::particles::{permute_by, retain_by, Active, Particles};
 use crate::simulation::{evaluate, stall_hint, Simulation};
 use crate::sinks::{accrete, try_create};
 use crate::tree::Tree;
@@ -139,14 +139,11 @@ impl GasSteps {
     }
 
     fn permute(&mut self, order: &[usize]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-            *v = order.iter().map(|&i| v[i]).collect();
-        }
-        apply(&mut self.id, order);
-        apply(&mut self.phase, order);
-        apply(&mut self.woken, order);
+        permute_by(&mut self.id, order);
+        permute_by(&mut self.phase, order);
+        permute_by(&mut self.woken, order);
         for a in self.arrays_mut() {
-            apply(a, order);
+            permute_by(a, order);
         }
     }
 
@@ -168,15 +165,11 @@ impl GasSteps {
                 kept
             })
             .collect();
-        fn apply<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
-            let mut k = keep.iter();
-            v.retain(|_| *k.next().expect("one flag per entry"));
-        }
-        apply(&mut self.id, &keep);
-        apply(&mut self.phase, &keep);
-        apply(&mut self.woken, &keep);
+        retain_by(&mut self.id, &keep);
+        retain_by(&mut self.phase, &keep);
+        retain_by(&mut self.woken, &keep);
         for a in self.arrays_mut() {
-            apply(a, &keep);
+            retain_by(a, &keep);
         }
         Some(keep)
     }
@@ -448,8 +441,7 @@ impl Simulation {
                 self.accretions.extend(events);
                 // the creation test below reads the flags of the particles left
                 if let Some(keep) = gas.follow_removals(&self.parts) {
-                    let mut k = keep.iter();
-                    ends.retain(|_| *k.next().expect("one flag per particle"));
+                    retain_by(&mut ends, &keep);
                     removed = true;
                 }
             }

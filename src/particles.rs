@@ -182,27 +182,19 @@ impl Particles {
 
     /// Keeps the particles with `keep[i]` (in order) and drops the rest (accretion).
     pub fn retain(&mut self, keep: &[bool]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
-            let mut k = keep.iter();
-            v.retain(|_| *k.next().expect("one flag per particle"));
-        }
-        apply(&mut self.id, keep);
-        apply(&mut self.itype, keep);
+        retain_by(&mut self.id, keep);
+        retain_by(&mut self.itype, keep);
         for a in self.arrays_mut() {
-            apply(a, keep);
+            retain_by(a, keep);
         }
     }
 
     /// Reorders every array so that new index i holds old index `order[i]`.
     pub fn permute(&mut self, order: &[usize]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-            let permuted: Vec<T> = order.iter().map(|&i| v[i]).collect();
-            *v = permuted;
-        }
-        apply(&mut self.id, order);
-        apply(&mut self.itype, order);
+        permute_by(&mut self.id, order);
+        permute_by(&mut self.itype, order);
         for a in self.arrays_mut() {
-            apply(a, order);
+            permute_by(a, order);
         }
     }
 
@@ -210,6 +202,17 @@ impl Particles {
     pub fn bytes_per_particle(&mut self) -> usize {
         8 + 1 + 8 * self.arrays_mut().len()
     }
+}
+
+/// Keeps the entries with `keep[i]`, in order (one flag per entry).
+pub(crate) fn retain_by<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
+    let mut k = keep.iter();
+    v.retain(|_| *k.next().expect("one flag per entry"));
+}
+
+/// Reorders `v` so that new index i holds old index `order[i]`.
+pub(crate) fn permute_by<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+    *v = order.iter().map(|&i| v[i]).collect();
 }
 
 /// Which particles an evaluation gives new derivatives (spec §11): all of them (global
