@@ -43,26 +43,53 @@ pub fn parse_view(project: Option<&str>, slice: Option<&str>) -> Result<View> {
     }
 }
 
-/// Lengths in au and times in years where the run has physical units, else code units.
-fn axes_for(snap: &Snapshot, label: &str, log: bool) -> Axes {
-    let physical = snap.units.udist != 1.0;
-    let (unit, scale) = if physical {
-        ("au".to_string(), AU_CM / snap.units.udist)
-    } else {
-        ("code units".to_string(), 1.0)
-    };
-    let time = if physical {
+/// Whether a snapshot's run has physical units (the collapse) or is dimensionless.
+fn physical(snap: &Snapshot) -> bool {
+    snap.units.udist != 1.0 || snap.units.umass != 1.0
+}
+
+/// The factor from code units to the unit a picture shows a quantity in, and that unit's
+/// name: g/cm³ (g/cm² in projection), km/s, G, G/au for physical runs.
+fn value_unit(snap: &Snapshot, quantity: RenderQuantity, view: View) -> (f64, &'static str) {
+    let u = snap.units;
+    if !physical(snap) {
+        return (1.0, "");
+    }
+    match (quantity, view) {
+        (RenderQuantity::Density, View::Slice { .. }) => (u.udens(), " [g/cm^3]"),
+        (RenderQuantity::Density, View::Project { .. }) => {
+            (u.umass / (u.udist * u.udist), " [g/cm^2]")
+        }
+        (RenderQuantity::Speed | RenderQuantity::Vz, _) => (u.uvel() / 1e5, " [km/s]"),
+        (RenderQuantity::Bfield, _) => (u.umagfd(), " [G]"),
+        (RenderQuantity::Current, _) => (u.umagfd() * AU_CM / u.udist, " [G/au]"),
+        (RenderQuantity::PlasmaBeta, _) => (1.0, ""),
+    }
+}
+
+/// A run's time as a title: in years for physical runs.
+fn time_label(snap: &Snapshot) -> String {
+    if physical(snap) {
         format!(
             "t = {:.0} yr",
             snap.state.time * snap.units.utime() / YEAR_S
         )
     } else {
         format!("t = {:.3}", snap.state.time)
+    }
+}
+
+/// Lengths in au and times in years where the run has physical units, else code units.
+fn axes_for(snap: &Snapshot, label: &str, log: bool) -> Axes {
+    let (unit, scale) = if physical(snap) {
+        ("au".to_string(), AU_CM / snap.units.udist)
+    } else {
+        ("code units".to_string(), 1.0)
     };
     Axes {
         unit,
         scale,
-        title: format!("{} ({})", snap.problem, time),
+        title: format!("{} ({})", snap.problem, time_label(snap)),
         colour_label: if log {
             format!("log10 {label}")
         } else {
@@ -106,32 +133,44 @@ pub fn render_snapshot(
             "--pixels {pixels}: choose between 16 and 4096"
         )));
     }
-    let img = render(
+    if quantity.magnetic() && !snap.parts.mhd {
+        return Err(Error::Usage(format!(
+            "--quantity {quantity:?}: the snapshot has no magnetic field"
+        )));
+    }
+    let mut img = render(
         &snap.parts,
+        &snap.eos,
         quantity,
         view,
         frame(snap, view, half_width),
         pixels,
         pixels,
     );
-    let axes = axes_for(snap, quantity_label(quantity, view), log);
+    let held = img.pixels.iter().sum::<f64>() * img.pixel_area();
+    let (factor, unit) = value_unit(snap, quantity, view);
+    img.pixels.iter_mut().for_each(|v| *v *= factor);
+    let label = format!("{}{unit}", quantity_label(quantity, view));
+    let axes = axes_for(snap, &label, log);
     crate::render::write_png(out, &img, &axes)?;
-    Ok(img.pixels.iter().sum::<f64>() * img.pixel_area())
+    Ok(held)
 }
 
-/// The snapshot of `dir` closest in time to `t`.
+/// The snapshot of `dir` closest in time to `t` (code units).
 fn snapshot_near(dir: &Path, t: f64) -> Result<Snapshot> {
-    let mut best: Option<Snapshot> = None;
+    let mut best: Option<(f64, PathBuf)> = None;
     for (_, path) in list_snapshots(dir)? {
-        let s = snapshot::read(&path)?;
+        let time = snapshot::read_time(&path)?;
         if best
             .as_ref()
-            .is_none_or(|b| (s.state.time - t).abs() < (b.state.time - t).abs())
+            .is_none_or(|b| (time - t).abs() < (b.0 - t).abs())
         {
-            best = Some(s);
+            best = Some((time, path));
         }
     }
-    best.ok_or_else(|| Error::Usage(format!("no snapshot in {}", dir.display())))
+    let (_, path) =
+        best.ok_or_else(|| Error::Usage(format!("no snapshot in {}", dir.display())))?;
+    snapshot::read(&path)
 }
 
 /// Figs 1 and 2 of the paper from cylinder runs (one per formalism): density cross-sections
@@ -152,7 +191,15 @@ pub fn cylinder(runs: &[PathBuf], times: &[f64], out: &Path) -> Result<Vec<PathB
             .map_or("hydro".to_string(), |m| format!("{:?}", m.formalism));
         for &t in times {
             let snap = snapshot_near(dir, t)?;
-            let img = render(&snap.parts, RenderQuantity::Density, view, extent, 200, 200);
+            let img = render(
+                &snap.parts,
+                &snap.eos,
+                RenderQuantity::Density,
+                view,
+                extent,
+                200,
+                200,
+            );
             let mut axes = axes_for(&snap, "density", true);
             axes.title = format!("{formalism}, t = {:.2}", snap.state.time);
             panels.push((img, axes));
@@ -167,108 +214,363 @@ pub fn cylinder(runs: &[PathBuf], times: &[f64], out: &Path) -> Result<Vec<PathB
         });
     let range = (range.0.max(range.1 - 3.0), range.1);
     let fig1 = out.join("fig1_density.png");
-    {
-        let (cols, rows) = (times.len().max(1), runs.len().max(1));
-        let root =
-            BitMapBackend::new(&fig1, (380 * cols as u32, 330 * rows as u32)).into_drawing_area();
-        root.fill(&WHITE).map_err(draw_err)?;
+    let (cols, rows) = (times.len().max(1), runs.len().max(1));
+    write_figure(&fig1, (380 * cols as u32, 330 * rows as u32), |root| {
         for (area, (img, axes)) in root.split_evenly((rows, cols)).iter().zip(&mut panels) {
             axes.range = Some(range);
             draw(area, img, axes)?;
         }
-        root.present().map_err(draw_err)?;
-    }
-    // Fig. 2: total energy and |P| against time
+        Ok(())
+    })?;
     let fig2 = out.join("fig2_energy_momentum.png");
-    let mut series = Vec::new();
-    for dir in runs {
-        let (names, rows) = evlog::read(&dir.join("evolution.ev"))?;
-        let col = |n: &str| {
-            names
-                .iter()
-                .position(|c| c == n)
-                .ok_or_else(|| Error::Usage(format!("evolution.ev lacks column {n}")))
-        };
-        let (t, e, px, py, pz) = (
-            col("time")?,
-            col("etot")?,
-            col("px")?,
-            col("py")?,
-            col("pz")?,
-        );
-        let energy: Vec<(f64, f64)> = rows.iter().map(|r| (r[t], r[e])).collect();
-        let momentum: Vec<(f64, f64)> = rows
-            .iter()
-            .map(|r| (r[t], (r[px].powi(2) + r[py].powi(2) + r[pz].powi(2)).sqrt()))
-            .collect();
-        series.push((dir.display().to_string(), energy, momentum));
-    }
-    {
-        let root = BitMapBackend::new(&fig2, (900, 420)).into_drawing_area();
-        root.fill(&WHITE).map_err(draw_err)?;
-        let halves = root.split_evenly((1, 2));
-        for (k, area) in halves.iter().enumerate() {
-            let pick = |s: &RunCurves| {
-                if k == 0 {
-                    s.1.clone()
-                } else {
-                    s.2.clone()
-                }
-            };
-            let all: Vec<(f64, f64)> = series.iter().flat_map(pick).collect();
-            let (t0, t1) = all
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-                    (a.min(p.0), b.max(p.0))
-                });
-            let (y0, y1) = all
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-                    (a.min(p.1), b.max(p.1))
-                });
-            let pad = 0.05 * (y1 - y0).abs().max(1e-12);
-            let mut chart = ChartBuilder::on(area)
-                .caption(
-                    if k == 0 {
-                        "total energy"
-                    } else {
-                        "|linear momentum|"
-                    },
-                    ("sans-serif", 16),
-                )
-                .margin(8)
-                .x_label_area_size(32)
-                .y_label_area_size(64)
-                .build_cartesian_2d(t0..t1.max(t0 + 1e-12), y0 - pad..y1 + pad)
-                .map_err(draw_err)?;
-            chart
-                .configure_mesh()
-                .x_desc("t")
-                .y_label_formatter(&|v| format!("{v:.3e}"))
-                .draw()
-                .map_err(draw_err)?;
-            for (j, s) in series.iter().enumerate() {
-                let colour = Palette99::pick(j).to_rgba();
-                chart
-                    .draw_series(LineSeries::new(pick(s), colour.stroke_width(2)))
-                    .map_err(draw_err)?
-                    .label(s.0.clone())
-                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour));
-            }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(draw_err)?;
-        }
-        root.present().map_err(draw_err)?;
-    }
+    energy_momentum(runs, &fig2)?;
     Ok(vec![fig1, fig2])
 }
 
-/// A run's label and its (t, E_tot) and (t, |P|) curves.
-type RunCurves = (String, Vec<(f64, f64)>, Vec<(f64, f64)>);
+/// The paper's collapse figures from runs of `setup collapse` (one per angle or formalism),
+/// at `times_yr`: column density seen edge-on (along x, Figs 3, 5, 6), a cross-section of
+/// the speed in the x–z plane (Figs 7, 8), v_z against z (Fig. 4) at the last time, sink
+/// mass against time (Fig. 13), where the sink's accreted gas came from over its first
+/// `accretion_years` (Fig. 14), and energy and momentum against time (Fig. 2). Frames are
+/// ±`half_width_au`. Returns the PNGs written.
+pub fn collapse(
+    runs: &[PathBuf],
+    times_yr: &[f64],
+    half_width_au: f64,
+    accretion_years: f64,
+    out: &Path,
+) -> Result<Vec<PathBuf>> {
+    if runs.is_empty() || times_yr.is_empty() || half_width_au.is_nan() || half_width_au <= 0.0 {
+        return Err(Error::Usage(
+            "figures collapse: need --runs, --times-yr and a positive --half-width-au".into(),
+        ));
+    }
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let label = |dir: &Path| -> Result<String> {
+        let prm = crate::params::RunParams::load(&dir.join("run.toml"))?;
+        let formalism = prm
+            .mhd
+            .map_or("hydro".to_string(), |m| format!("{:?}", m.formalism));
+        Ok(format!("{} ({formalism})", dir.display()))
+    };
+    let mut written = Vec::new();
+    // maps: rows are runs, columns times
+    let mut column = Vec::new();
+    let mut speed = Vec::new();
+    let mut last = Vec::new();
+    for dir in runs {
+        let name = label(dir)?;
+        for (k, &t_yr) in times_yr.iter().enumerate() {
+            let probe = snapshot_near(dir, 0.0)?;
+            let snap = snapshot_near(dir, t_yr * YEAR_S / probe.units.utime())?;
+            let w = half_width_au * AU_CM / snap.units.udist;
+            let extent = [-w, w, -w, w];
+            for (quantity, view, list) in [
+                (
+                    RenderQuantity::Density,
+                    View::Project { axis: 0 },
+                    &mut column,
+                ),
+                (
+                    RenderQuantity::Speed,
+                    View::Slice {
+                        axis: 1,
+                        value: 0.0,
+                    },
+                    &mut speed,
+                ),
+            ] {
+                let mut img = render(&snap.parts, &snap.eos, quantity, view, extent, 240, 240);
+                let (factor, unit) = value_unit(&snap, quantity, view);
+                img.pixels.iter_mut().for_each(|v| *v *= factor);
+                let log = quantity == RenderQuantity::Density;
+                let mut axes = axes_for(
+                    &snap,
+                    &format!("{}{unit}", quantity_label(quantity, view)),
+                    log,
+                );
+                axes.title = format!("{name}, {}", time_label(&snap));
+                list.push((img, axes));
+            }
+            if k + 1 == times_yr.len() {
+                last.push((name.clone(), snap));
+            }
+        }
+    }
+    let (cols, rows) = (times_yr.len(), runs.len());
+    for (panels, file, log) in [
+        (&mut column, "fig3_column_density.png", true),
+        (&mut speed, "fig7_speed_xz.png", false),
+    ] {
+        // one colour scale: up to the largest value, four decades deep in log
+        let range = panels
+            .iter()
+            .map(|(img, _)| value_range(img, log))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |a, r| {
+                (a.0.min(r.0), a.1.max(r.1))
+            });
+        let range = if log {
+            (range.0.max(range.1 - 4.0), range.1)
+        } else {
+            range
+        };
+        let path = out.join(file);
+        write_figure(&path, (400 * cols as u32, 350 * rows as u32), |root| {
+            for (area, (img, axes)) in root
+                .split_evenly((rows, cols))
+                .iter()
+                .zip(panels.iter_mut())
+            {
+                axes.range = Some(range);
+                draw(area, img, axes)?;
+            }
+            Ok(())
+        })?;
+        written.push(path);
+    }
+    // Fig. 4: v_z against z near the axis (cylindrical radius < half the frame)
+    let vz: Vec<Series> = last
+        .iter()
+        .map(|(name, snap)| {
+            let u = snap.units;
+            let (l, v) = (u.udist / AU_CM, u.uvel() / 1e5);
+            let p = &snap.parts;
+            let r_max = 0.5 * half_width_au / l;
+            let pts = (0..p.len())
+                .filter(|&i| p.pos[0][i].hypot(p.pos[1][i]) < r_max)
+                .filter(|&i| p.pos[2][i].abs() * l < half_width_au)
+                .map(|i| (p.pos[2][i] * l, p.vel[2][i] * v))
+                .collect();
+            (format!("{name}, {}", time_label(snap)), pts)
+        })
+        .collect();
+    let fig4 = out.join("fig4_vz_z.png");
+    write_figure(&fig4, (900, 520), |root| {
+        chart(
+            root,
+            "v_z against z (R < half the frame)",
+            "z [au]",
+            "v_z [km/s]",
+            &vz,
+            Marks::Points,
+        )
+    })?;
+    written.push(fig4);
+    // Fig. 13: sink mass against time
+    let mut masses = Vec::new();
+    let mut origins = Vec::new();
+    for dir in runs {
+        let name = label(dir)?;
+        let probe = snapshot_near(dir, 0.0)?;
+        let (t_unit, m_unit) = (
+            probe.units.utime() / YEAR_S,
+            probe.units.umass / crate::units::SOLAR_MASS_G,
+        );
+        let c = ev_columns(dir, "evolution.ev", &["time", "msink_total"])?;
+        masses.push((
+            name.clone(),
+            (0..c[0].len())
+                .map(|k| (c[0][k] * t_unit, c[1][k] * m_unit))
+                .collect(),
+        ));
+        // Fig. 14: latitude and longitude (about the rotation axis z) of the gas accreted
+        // within `accretion_years` of the first accretion
+        let a = ev_columns(dir, "accretion.ev", &["time", "dx", "dy", "dz"])?;
+        let t0 = a[0].first().copied().unwrap_or(0.0);
+        let pts = (0..a[0].len())
+            .filter(|&k| (a[0][k] - t0) * t_unit <= accretion_years)
+            .map(|k| {
+                let (x, y, z) = (a[1][k], a[2][k], a[3][k]);
+                let lat = z.atan2(x.hypot(y)).to_degrees();
+                (y.atan2(x).to_degrees(), lat)
+            })
+            .collect();
+        origins.push((name, pts));
+    }
+    let fig13 = out.join("fig13_sink_mass.png");
+    write_figure(&fig13, (900, 520), |root| {
+        chart(
+            root,
+            "sink mass",
+            "t [yr]",
+            "M_sink [M_sun]",
+            &masses,
+            Marks::Lines,
+        )
+    })?;
+    written.push(fig13);
+    let fig14 = out.join("fig14_accretion_map.png");
+    write_figure(&fig14, (520 * runs.len() as u32, 320), |root| {
+        for (area, s) in root.split_evenly((1, runs.len())).iter().zip(&origins) {
+            chart(
+                area,
+                &format!("{}: first {accretion_years:.0} yr of accretion", s.0),
+                "longitude [deg]",
+                "latitude [deg]",
+                std::slice::from_ref(s),
+                Marks::Points,
+            )?;
+        }
+        Ok(())
+    })?;
+    written.push(fig14);
+    let fig2 = out.join("fig2_energy_momentum.png");
+    energy_momentum(runs, &fig2)?;
+    written.push(fig2);
+    Ok(written)
+}
+
+/// A column of `DIR/NAME.ev` by name, with the rows.
+fn ev_columns(dir: &Path, name: &str, wanted: &[&str]) -> Result<Vec<Vec<f64>>> {
+    let path = dir.join(name);
+    let (names, rows) = evlog::read(&path)?;
+    let index: Vec<usize> = wanted
+        .iter()
+        .map(|w| {
+            names
+                .iter()
+                .position(|c| c == w)
+                .ok_or_else(|| Error::Usage(format!("{} lacks the column {w}", path.display())))
+        })
+        .collect::<Result<_>>()?;
+    Ok(index
+        .iter()
+        .map(|&k| rows.iter().map(|r| r[k]).collect())
+        .collect())
+}
+
+/// Fig. 2 of the paper: total energy and |linear momentum| against time, one curve per run.
+pub fn energy_momentum(runs: &[PathBuf], path: &Path) -> Result<()> {
+    let mut energy = Vec::new();
+    let mut momentum = Vec::new();
+    for dir in runs {
+        let c = ev_columns(dir, "evolution.ev", &["time", "etot", "px", "py", "pz"])?;
+        let label = dir.display().to_string();
+        energy.push((
+            label.clone(),
+            c[0].iter().copied().zip(c[1].iter().copied()).collect(),
+        ));
+        momentum.push((
+            label,
+            (0..c[0].len())
+                .map(|k| {
+                    (
+                        c[0][k],
+                        (c[2][k].powi(2) + c[3][k].powi(2) + c[4][k].powi(2)).sqrt(),
+                    )
+                })
+                .collect(),
+        ));
+    }
+    write_figure(path, (900, 420), |root| {
+        let halves = root.split_evenly((1, 2));
+        chart(&halves[0], "total energy", "t", "", &energy, Marks::Lines)?;
+        chart(
+            &halves[1],
+            "|linear momentum|",
+            "t",
+            "",
+            &momentum,
+            Marks::Lines,
+        )
+    })
+}
+
+/// How a chart draws its series.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Marks {
+    Lines,
+    Points,
+}
+
+/// One labelled series of (x, y) points.
+type Series = (String, Vec<(f64, f64)>);
+
+/// A chart of `series` on `area`, axes fitted to the data.
+fn chart<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    caption: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: &[Series],
+    marks: Marks,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let all = series.iter().flat_map(|s| s.1.iter());
+    let (x0, x1, y0, y1) = all.fold(
+        (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |(a, b, c, d), p| (a.min(p.0), b.max(p.0), c.min(p.1), d.max(p.1)),
+    );
+    let (x0, x1, y0, y1) = if x0.is_finite() {
+        (x0, x1, y0, y1)
+    } else {
+        (0.0, 1.0, 0.0, 1.0)
+    };
+    let pad = 0.05 * (y1 - y0).abs().max(1e-12);
+    let mut c = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(36)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1.max(x0 + 1e-12), y0 - pad..y1 + pad)
+        .map_err(draw_err)?;
+    c.configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .y_label_formatter(&|v| format!("{v:.3e}"))
+        .draw()
+        .map_err(draw_err)?;
+    for (j, s) in series.iter().enumerate() {
+        let colour = Palette99::pick(j).to_rgba();
+        let drawn = match marks {
+            Marks::Lines => c
+                .draw_series(LineSeries::new(s.1.iter().copied(), colour.stroke_width(2)))
+                .map_err(draw_err)?,
+            Marks::Points => c
+                .draw_series(
+                    s.1.iter()
+                        .map(|&q| Circle::new(q, 1, colour.mix(0.4).filled())),
+                )
+                .map_err(draw_err)?,
+        };
+        drawn
+            .label(s.0.clone())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(3)));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(draw_err)?;
+    Ok(())
+}
+
+/// Draws into `path` through a temporary file, so the PNG appears complete or not at all.
+fn write_figure(
+    path: &Path,
+    size: (u32, u32),
+    paint: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<()>,
+) -> Result<()> {
+    let tmp = path.with_extension("partial.png");
+    let result = (|| {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        paint(&root)?;
+        root.present().map_err(draw_err)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
 
 fn draw_err<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> Error {
     Error::Usage(format!("drawing failed: {e}"))

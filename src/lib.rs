@@ -8,6 +8,7 @@
 // Loops over the three axes index several per-axis arrays at once; iterators hide that.
 #![allow(clippy::needless_range_loop)]
 
+pub mod analyse;
 pub mod analysis;
 pub mod bench;
 pub mod block;
@@ -16,6 +17,7 @@ pub mod diagnostics;
 pub mod eos;
 pub mod error;
 pub mod evlog;
+pub mod export;
 pub mod figures;
 pub mod force;
 pub mod gravity;

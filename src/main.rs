@@ -46,11 +46,15 @@ enum Command {
     },
     /// Header, counts, units and conserved totals of a snapshot
     Info { snapshot: PathBuf },
-    /// Plot a quantity against x for every particle (with the exact solution for sod)
+    /// Plot a quantity against a coordinate for every particle (with the exact solution for
+    /// sod)
     Plot {
         snapshot: PathBuf,
         #[arg(long, value_enum, default_value = "density")]
         quantity: ProfileQuantity,
+        /// the coordinate on the horizontal axis (`--quantity vz --against z`: Fig. 4)
+        #[arg(long, value_enum, default_value = "x")]
+        against: lodestar::plot::Coordinate,
         /// output PNG
         #[arg(short, long)]
         output: PathBuf,
@@ -82,19 +86,59 @@ enum Command {
         output: PathBuf,
     },
     /// The paper's figures from run folders: `cylinder` (Figs 1 and 2 from an average-h and
-    /// a standard run of `setup cylinder`)
+    /// a standard run of `setup cylinder`); `collapse` (Figs 2, 3, 4, 7, 13, 14 from runs of
+    /// `setup collapse`, e.g. several angles or both formalisms)
     Figures {
-        #[arg(value_parser = ["cylinder"])]
+        #[arg(value_parser = ["cylinder", "collapse"])]
         which: String,
         /// the run folders, in the order shown (e.g. the average-h run, then the standard)
         #[arg(long, num_args = 1.., required = true)]
         runs: Vec<PathBuf>,
-        /// times of the cross-sections
+        /// times of the cross-sections (cylinder, code units)
         #[arg(long, value_delimiter = ',', default_value = "0,1.5,3,4.5")]
         times: Vec<f64>,
+        /// times of the maps (collapse) [yr]
+        #[arg(long, value_delimiter = ',', default_value = "24000,24940")]
+        times_yr: Vec<f64>,
+        /// half-width of the collapse maps [au]
+        #[arg(long, default_value_t = 600.0)]
+        half_width_au: f64,
+        /// Fig. 14 shows the gas accreted in this long after the first accretion [yr]
+        #[arg(long, default_value_t = 4000.0)]
+        accretion_years: f64,
         /// folder for the PNGs
         #[arg(short, long)]
         output: PathBuf,
+    },
+    /// Write a snapshot in another code's format: `phantom` (Phantom's native dump, read by
+    /// splash, sarracen and plonk) or `swift` (SWIFT-style HDF5, read by yt)
+    Export {
+        snapshot: PathBuf,
+        #[arg(long, value_parser = ["phantom", "swift"])]
+        format: String,
+        /// output file
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Outflow diagnostics of every snapshot of a run (relative to the most massive sink, or
+    /// the densest gas): outflow mass and momentum, maximum speed, the outflow's axis and
+    /// opening angle, the disc normal and the angles between jet, disc, rotation and field;
+    /// printed and written to DIR/outflow.txt
+    Analyse {
+        /// the run folder
+        dir: PathBuf,
+        /// gas moving away from the centre faster than this is outflow [km/s; code units
+        /// for dimensionless runs]
+        #[arg(long, default_value_t = 1.0)]
+        v_threshold: f64,
+        /// the disc normal is the angular momentum of the gas within this radius [au; code
+        /// units for dimensionless runs]
+        #[arg(long, default_value_t = 100.0)]
+        disc_radius: f64,
+        /// only gas within this distance of the centre counts [au; code units for
+        /// dimensionless runs]
+        #[arg(long, default_value_t = 2000.0)]
+        max_radius: f64,
     },
     /// Run a validation suite at full resolution and print each figure beside its target
     /// (`mhd`: tests.md M1, M3, M4, M5, M7, a few hours on 2 cores, `--quick` ~1/10;
@@ -251,6 +295,49 @@ enum Problem {
         rho_crit: Option<f64>,
         #[arg(long, default_value = "average-h", value_parser = clap::value_parser!(Formalism))]
         formalism: Formalism,
+    },
+    /// The paper's magnetised, rotating cloud core (§3, r = 4e16 cm): 1 M_sun sphere in a
+    /// periodic box of medium 30x less dense, B = B0 (sin θ, 0, cos θ), barotropic EOS,
+    /// sinks at 1e-10 g/cm³; prints ρ0, t_ff, B0, β_rot and plasma β
+    Collapse {
+        #[arg(long)]
+        out: PathBuf,
+        /// particles in the sphere (accepts 3e4; the medium gets as many as equal masses give)
+        #[arg(long, default_value = "3e4", value_parser = parse_count)]
+        n_sphere: usize,
+        /// angle between the field and the rotation axis [degrees]
+        #[arg(long, default_value_t = 0.0)]
+        theta: f64,
+        /// mass-to-flux ratio in units of the critical value
+        #[arg(long, default_value_t = 5.0)]
+        mu: f64,
+        /// accretion radius of sinks [au]
+        #[arg(long, default_value_t = 1.0)]
+        r_acc_au: f64,
+        /// sink creation density [g/cm³]
+        #[arg(long, default_value_t = 1e-10)]
+        rho_sink: f64,
+        #[arg(long, value_enum, default_value = "cubic")]
+        lattice: setup::Lattice,
+        /// box side in cloud radii
+        #[arg(long, default_value_t = 4.0)]
+        box_factor: f64,
+        #[arg(long, default_value = "average-h", value_parser = clap::value_parser!(Formalism))]
+        formalism: Formalism,
+        /// end time [t_ff]
+        #[arg(long, default_value_t = 1.05, conflicts_with = "t_end_yr")]
+        t_end: f64,
+        /// end time [yr] (instead of --t-end)
+        #[arg(long)]
+        t_end_yr: Option<f64>,
+        /// snapshot interval [t_ff]
+        #[arg(long, default_value_t = 0.01)]
+        dt_out: f64,
+        /// timesteps (see the gravity setups)
+        #[arg(long, value_enum, default_value = "block")]
+        steps: Steps,
+        #[arg(long)]
+        force: bool,
     },
     /// A sink at the centre of a cold sphere that falls onto it (accretion in a run;
     /// default --n 4000, t 1)
@@ -458,6 +545,43 @@ fn execute(cli: Cli) -> Result<()> {
                 } => gravity_setup(args, 8000, 10.0, 20.0, |n, t, dt| {
                     sg::cylinder(n, rotation, beta, rho_crit, t, dt, formalism)
                 })?,
+                Problem::Collapse {
+                    out,
+                    n_sphere,
+                    theta,
+                    mu,
+                    r_acc_au,
+                    rho_sink,
+                    lattice,
+                    box_factor,
+                    formalism,
+                    t_end,
+                    t_end_yr,
+                    dt_out,
+                    steps,
+                    force,
+                } => {
+                    use lodestar::setup::collapse as sc;
+                    let mut o = sc::CollapseOptions {
+                        n_sphere,
+                        theta_deg: theta,
+                        mu,
+                        r_acc_au,
+                        rho_sink_cgs: rho_sink,
+                        lattice,
+                        box_factor,
+                        formalism,
+                        t_end_tff: t_end,
+                        dt_out_tff: dt_out,
+                    };
+                    if let Some(years) = t_end_yr {
+                        o.t_end_tff = years / sc::free_fall_years();
+                    }
+                    let (parts, mut params, summary) = sc::collapse(&o)?;
+                    params.integrator.block_steps = steps == Steps::Block;
+                    println!("{summary}");
+                    (out, force, (parts, params))
+                }
                 Problem::SinkAccretion {
                     args,
                     sink_mass,
@@ -486,6 +610,54 @@ fn execute(cli: Cli) -> Result<()> {
                 out.display(),
                 snapshot::snapshot_path(&out, 0).display()
             );
+        }
+        Command::Export {
+            snapshot: path,
+            format,
+            output,
+        } => {
+            let snap = snapshot::read(&path)?;
+            if format == "phantom" {
+                lodestar::export::write_phantom(&snap, &output)?;
+            } else {
+                lodestar::export::write_swift(&snap, &output)?;
+            }
+            println!("{} -> {} ({format})", path.display(), output.display());
+        }
+        Command::Analyse {
+            dir,
+            v_threshold,
+            disc_radius,
+            max_radius,
+        } => {
+            let (rows, path) = lodestar::analyse::analyse_run(
+                &dir,
+                &lodestar::analyse::AnalyseOptions {
+                    v_threshold_kms: v_threshold,
+                    disc_radius_au: disc_radius,
+                    max_radius_au: max_radius,
+                },
+            )?;
+            println!(
+                "{:>12} {:>5} {:>10} {:>10} {:>8} {:>10} {:>10} {:>8} {:>8}",
+                "time", "sinks", "m_sink", "m_out", "v_max", "m_above", "m_below", "open", "jet-B"
+            );
+            for r in &rows {
+                let f = &r.outflow;
+                println!(
+                    "{:12.5e} {:5} {:10.3e} {:10.3e} {:8.3} {:10.3e} {:10.3e} {:8.1} {:8.1}",
+                    r.time,
+                    r.n_sinks,
+                    r.sink_mass,
+                    f.mass,
+                    f.v_max,
+                    f.mass_above,
+                    f.mass_below,
+                    f.opening_angle,
+                    f.angle_jet_field
+                );
+            }
+            println!("-> {}", path.display());
         }
         Command::Run {
             params,
@@ -571,22 +743,37 @@ fn execute(cli: Cli) -> Result<()> {
             println!("{} (mass in frame {total:.6e})", output.display());
         }
         Command::Figures {
-            which: _,
+            which,
             runs,
             times,
+            times_yr,
+            half_width_au,
+            accretion_years,
             output,
         } => {
-            for path in lodestar::figures::cylinder(&runs, &times, &output)? {
+            let written = if which == "cylinder" {
+                lodestar::figures::cylinder(&runs, &times, &output)?
+            } else {
+                lodestar::figures::collapse(
+                    &runs,
+                    &times_yr,
+                    half_width_au,
+                    accretion_years,
+                    &output,
+                )?
+            };
+            for path in written {
                 println!("{}", path.display());
             }
         }
         Command::Plot {
             snapshot: path,
             quantity,
+            against,
             output,
         } => {
             let snap = snapshot::read(&path)?;
-            lodestar::plot::profile(&snap, quantity, &output)?;
+            lodestar::plot::profile(&snap, quantity, against, &output)?;
             println!("{}", output.display());
         }
         Command::Validate {
@@ -657,6 +844,12 @@ fn execute(cli: Cli) -> Result<()> {
 }
 
 fn main() -> ExitCode {
+    // a closed stdout (`lodestar analyse RUN | head`) ends the program quietly, as it does
+    // any Unix tool, instead of a panic in println!
+    // SAFETY: restoring the default disposition of a signal at start-up, before any thread
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     match execute(cli) {
         Ok(()) => ExitCode::SUCCESS,

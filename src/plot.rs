@@ -4,6 +4,7 @@ use crate::analysis::riemann;
 use crate::eos::pressure_sound_speed;
 use crate::error::{Error, Result};
 use crate::snapshot::Snapshot;
+use crate::units::{AU_CM, YEAR_S};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -13,7 +14,20 @@ pub enum ProfileQuantity {
     Density,
     Pressure,
     Vx,
+    Vz,
+    /// |v|
+    Speed,
     U,
+}
+
+/// The coordinate a profile is plotted against.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Coordinate {
+    X,
+    Y,
+    Z,
+    /// distance from the origin
+    R,
 }
 
 impl ProfileQuantity {
@@ -22,23 +36,79 @@ impl ProfileQuantity {
             ProfileQuantity::Density => "density",
             ProfileQuantity::Pressure => "pressure",
             ProfileQuantity::Vx => "v_x",
+            ProfileQuantity::Vz => "v_z",
+            ProfileQuantity::Speed => "|v|",
             ProfileQuantity::U => "specific internal energy",
         }
     }
 }
 
-/// Plots `quantity` against x for every particle; for a Sod snapshot also the exact solution.
-pub fn profile(snap: &Snapshot, quantity: ProfileQuantity, out: &Path) -> Result<()> {
+/// Plots `quantity` against a coordinate for every particle (in au, km/s, g/cm³ and years
+/// for physical runs, so v_z against z is the paper's Fig. 4); for a Sod snapshot against x
+/// also the exact solution. The PNG appears complete or not at all.
+pub fn profile(
+    snap: &Snapshot,
+    quantity: ProfileQuantity,
+    against: Coordinate,
+    out: &Path,
+) -> Result<()> {
     let p = &snap.parts;
     let eos = snap.eos;
     let gamma = eos.gamma;
-    let value = |i: usize| match quantity {
-        ProfileQuantity::Density => p.rho[i],
-        ProfileQuantity::Pressure => pressure_sound_speed(&eos, p.rho[i], p.u[i]).0,
-        ProfileQuantity::Vx => p.vel[0][i],
-        ProfileQuantity::U => p.u[i],
+    let u = snap.units;
+    let physical = u.udist != 1.0 || u.umass != 1.0;
+    let (length, speed, dens, time) = if physical {
+        (
+            u.udist / AU_CM,
+            u.uvel() / 1e5,
+            u.udens(),
+            u.utime() / YEAR_S,
+        )
+    } else {
+        (1.0, 1.0, 1.0, 1.0)
     };
-    let pts: Vec<(f64, f64)> = (0..p.len()).map(|i| (p.pos[0][i], value(i))).collect();
+    let (value_scale, value_unit) = match quantity {
+        ProfileQuantity::Density if physical => (dens, " [g/cm^3]"),
+        ProfileQuantity::Vx | ProfileQuantity::Vz | ProfileQuantity::Speed if physical => {
+            (speed, " [km/s]")
+        }
+        ProfileQuantity::Pressure | ProfileQuantity::U if physical => (1.0, " [code units]"),
+        _ => (1.0, ""),
+    };
+    let value = |i: usize| {
+        value_scale
+            * match quantity {
+                ProfileQuantity::Density => p.rho[i],
+                ProfileQuantity::Pressure => pressure_sound_speed(&eos, p.rho[i], p.u[i]).0,
+                ProfileQuantity::Vx => p.vel[0][i],
+                ProfileQuantity::Vz => p.vel[2][i],
+                ProfileQuantity::Speed => (0..3).map(|d| p.vel[d][i].powi(2)).sum::<f64>().sqrt(),
+                ProfileQuantity::U => p.u[i],
+            }
+    };
+    let coordinate = |i: usize| {
+        length
+            * match against {
+                Coordinate::X => p.pos[0][i],
+                Coordinate::Y => p.pos[1][i],
+                Coordinate::Z => p.pos[2][i],
+                Coordinate::R => (0..3).map(|d| p.pos[d][i].powi(2)).sum::<f64>().sqrt(),
+            }
+    };
+    let coordinate_name = format!(
+        "{}{}",
+        match against {
+            Coordinate::X => "x",
+            Coordinate::Y => "y",
+            Coordinate::Z => "z",
+            Coordinate::R => "r",
+        },
+        if physical { " [au]" } else { "" }
+    );
+    let pts: Vec<(f64, f64)> = (0..p.len()).map(|i| (coordinate(i), value(i))).collect();
+    if pts.is_empty() {
+        return Err(Error::Usage("the snapshot holds no gas to plot".into()));
+    }
     let (xmin, xmax) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, q| {
         (a.0.min(q.0), a.1.max(q.0))
     });
@@ -47,7 +117,7 @@ pub fn profile(snap: &Snapshot, quantity: ProfileQuantity, out: &Path) -> Result
     });
     let pad = 0.08 * (ymax - ymin).max(1e-12);
     let exact: Option<Vec<(f64, f64)>> =
-        (snap.problem == "sod" && snap.state.time > 0.0).then(|| {
+        (snap.problem == "sod" && snap.state.time > 0.0 && against == Coordinate::X).then(|| {
             let r = riemann::sod(gamma);
             let t = snap.state.time;
             (0..=2000)
@@ -59,23 +129,27 @@ pub fn profile(snap: &Snapshot, quantity: ProfileQuantity, out: &Path) -> Result
                         ProfileQuantity::Density => s.rho,
                         ProfileQuantity::Pressure => s.p,
                         ProfileQuantity::Vx => s.v,
+                        ProfileQuantity::Vz => 0.0,
+                        ProfileQuantity::Speed => s.v.abs(),
                         ProfileQuantity::U => s.p / ((gamma - 1.0) * s.rho),
                     };
                     (x, y)
                 })
                 .collect()
         });
+    let tmp = out.with_extension("partial.png");
+    let time_text = if physical {
+        format!("{:.0} yr", snap.state.time * time)
+    } else {
+        format!("{:.4}", snap.state.time)
+    };
+    let y_desc = format!("{}{value_unit}", quantity.label());
     let draw = || -> std::result::Result<(), Box<dyn std::error::Error>> {
-        let root = BitMapBackend::new(out, (1000, 640)).into_drawing_area();
+        let root = BitMapBackend::new(&tmp, (1000, 640)).into_drawing_area();
         root.fill(&WHITE)?;
         let mut chart = ChartBuilder::on(&root)
             .caption(
-                format!(
-                    "{}: {} at t = {:.4}",
-                    snap.problem,
-                    quantity.label(),
-                    snap.state.time
-                ),
+                format!("{}: {} at t = {time_text}", snap.problem, quantity.label()),
                 ("sans-serif", 26),
             )
             .margin(16)
@@ -84,8 +158,8 @@ pub fn profile(snap: &Snapshot, quantity: ProfileQuantity, out: &Path) -> Result
             .build_cartesian_2d(xmin..xmax, (ymin - pad)..(ymax + pad))?;
         chart
             .configure_mesh()
-            .x_desc("x")
-            .y_desc(quantity.label())
+            .x_desc(coordinate_name.as_str())
+            .y_desc(y_desc.as_str())
             .label_style(("sans-serif", 18))
             .draw()?;
         chart
@@ -110,5 +184,9 @@ pub fn profile(snap: &Snapshot, quantity: ProfileQuantity, out: &Path) -> Result
         root.present()?;
         Ok(())
     };
-    draw().map_err(|e| Error::Usage(format!("cannot draw {}: {e}", out.display())))
+    draw().map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::Usage(format!("cannot draw {}: {e}", out.display()))
+    })?;
+    std::fs::rename(&tmp, out).map_err(|e| Error::io(out, e))
 }

@@ -2,7 +2,9 @@
 //! and projections (column integrals of the kernel), as in splash. A particle is smoothed
 //! over at least one pixel so that small h still deposits its whole mass.
 
+use crate::eos::pressure_sound_speed;
 use crate::error::{Error, Result};
+use crate::params::EosParams;
 use crate::particles::Particles;
 use lodestar_kernels::cubic;
 use plotters::prelude::*;
@@ -19,6 +21,12 @@ pub enum RenderQuantity {
     Speed,
     /// v_z
     Vz,
+    /// |B|
+    Bfield,
+    /// current density |J| = |∇×B| (μ0 = 1)
+    Current,
+    /// plasma β = 2P/B² (μ0 = 1)
+    PlasmaBeta,
 }
 
 impl RenderQuantity {
@@ -28,14 +36,32 @@ impl RenderQuantity {
             (RenderQuantity::Density, true) => "column density",
             (RenderQuantity::Speed, _) => "|v|",
             (RenderQuantity::Vz, _) => "v_z",
+            (RenderQuantity::Bfield, _) => "|B|",
+            (RenderQuantity::Current, _) => "|J|",
+            (RenderQuantity::PlasmaBeta, _) => "plasma beta",
         }
     }
 
-    fn value(&self, p: &Particles, i: usize) -> f64 {
+    /// Whether the quantity needs the magnetic field.
+    pub fn magnetic(&self) -> bool {
+        matches!(
+            self,
+            RenderQuantity::Bfield | RenderQuantity::Current | RenderQuantity::PlasmaBeta
+        )
+    }
+
+    fn value(&self, p: &Particles, eos: &EosParams, i: usize) -> f64 {
+        let norm = |v: &[Vec<f64>; 3]| (0..3).map(|d| v[d][i].powi(2)).sum::<f64>().sqrt();
         match self {
             RenderQuantity::Density => p.rho[i],
-            RenderQuantity::Speed => (0..3).map(|d| p.vel[d][i].powi(2)).sum::<f64>().sqrt(),
+            RenderQuantity::Speed => norm(&p.vel),
             RenderQuantity::Vz => p.vel[2][i],
+            RenderQuantity::Bfield => norm(&p.bfield),
+            RenderQuantity::Current => norm(&p.curlb),
+            RenderQuantity::PlasmaBeta => {
+                let (pressure, _) = pressure_sound_speed(eos, p.rho[i], p.u[i]);
+                2.0 * pressure / norm(&p.bfield).powi(2).max(1e-300)
+            }
         }
     }
 }
@@ -55,10 +81,14 @@ impl View {
         }
     }
 
-    /// The two in-plane axes (right-handed: x–y for z, y–z for x, z–x for y).
+    /// The two in-plane axes, z up where it is in the plane (as edge-on maps of a disc are
+    /// drawn): x–y looking along z, y–z along x, x–z along y.
     fn plane(&self) -> (usize, usize) {
-        let a = self.axis();
-        ((a + 1) % 3, (a + 2) % 3)
+        match self.axis() {
+            0 => (1, 2),
+            1 => (0, 2),
+            _ => (0, 1),
+        }
     }
 }
 
@@ -119,9 +149,11 @@ impl ColumnKernel {
 
 /// Renders `quantity` in `view` on `nx × ny` pixels over `extent`. Density is the SPH sum
 /// (Σ m W on a slice, Σ m Y/h² in projection); other quantities are the normalised
-/// interpolant, weighted by m/ρ on a slice and by the column mass in projection.
+/// interpolant, weighted by m/ρ on a slice and by the column mass in projection. `eos`
+/// gives the pressure for the plasma β.
 pub fn render(
     p: &Particles,
+    eos: &EosParams,
     quantity: RenderQuantity,
     view: View,
     extent: [f64; 4],
@@ -132,7 +164,7 @@ pub fn render(
     let dx = (extent[1] - extent[0]) / nx as f64;
     let dy = (extent[3] - extent[2]) / ny as f64;
     let column = ColumnKernel::new();
-    // one row of pixels per task: every particle deposits into the rows it covers
+    let values: Vec<f64> = (0..p.len()).map(|i| quantity.value(p, eos, i)).collect();
     // one row of pixels per task: every particle deposits into the rows it covers; each
     // pixel sums Σ m w (the density), Σ c and Σ c q with c = m w/ρ (slice) or m w (projection)
     let rows: Vec<Vec<[f64; 3]>> = (0..ny)
@@ -158,7 +190,7 @@ pub fn render(
                     View::Project { .. } => 1.0,
                     View::Slice { .. } => 1.0 / p.rho[i].max(1e-300),
                 };
-                let q_value = quantity.value(p, i);
+                let q_value = values[i];
                 let lo = ((px - 2.0 * h - extent[0]) / dx).floor().max(0.0) as usize;
                 let hi = (((px + 2.0 * h - extent[0]) / dx).ceil().max(0.0) as usize).min(nx);
                 for (col, cell) in out.iter_mut().enumerate().take(hi).skip(lo) {

@@ -266,6 +266,16 @@ fn read_array<T: H5Type>(
 }
 
 /// Reads a snapshot, checking every dataset's presence and shape.
+/// The time in a snapshot's header, without reading its particles.
+pub fn read_time(path: &Path) -> Result<f64> {
+    hdf5::silence_errors(true);
+    let bad = |msg: String| Error::snapshot(path, msg);
+    let file = File::open(path).map_err(|e| bad(format!("not a readable HDF5 file ({e})")))?;
+    file.dataset("header/time")
+        .and_then(|d| d.read_scalar::<f64>())
+        .map_err(|_| bad("missing dataset /header/time".into()))
+}
+
 pub fn read(path: &Path) -> Result<Snapshot> {
     hdf5::silence_errors(true);
     if !path.is_file() {

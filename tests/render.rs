@@ -16,6 +16,7 @@ fn projection_holds_the_mass_and_a_slice_reads_the_density() {
     for pixels in [64, 200] {
         let img = render(
             p,
+            &sim.params.eos,
             RenderQuantity::Density,
             View::Project { axis: 2 },
             [-1.5, 1.5, -1.5, 1.5],
@@ -29,6 +30,7 @@ fn projection_holds_the_mass_and_a_slice_reads_the_density() {
     // the centre of a slice through the sphere: the SPH density there
     let img = render(
         p,
+        &sim.params.eos,
         RenderQuantity::Density,
         View::Slice {
             axis: 2,

@@ -14,6 +14,7 @@ use crate::units::Units;
 use lodestar_kernels::cubic;
 use std::path::Path;
 
+pub mod collapse;
 pub mod gravity;
 pub mod mhd;
 
