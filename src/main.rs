@@ -110,6 +110,36 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// The collapse at several field angles (paper §5): sets up or resumes OUT/theta_NNN.N
+    /// for each angle, runs it, analyses the outflow of every snapshot, and draws the
+    /// comparison figures into OUT/figures
+    Scan {
+        /// field angles to the rotation axis [degrees]
+        #[arg(long, value_delimiter = ',', default_value = "0,10,20,45,60,90")]
+        theta: Vec<f64>,
+        #[arg(long, default_value = "runs/scan")]
+        out: PathBuf,
+        /// particles in the sphere (accepts 3e4)
+        #[arg(long, default_value = "3e4", value_parser = parse_count)]
+        n_sphere: usize,
+        #[arg(long, default_value_t = 5.0)]
+        mu: f64,
+        #[arg(long, default_value_t = 1.0)]
+        r_acc_au: f64,
+        #[arg(long, default_value = "average-h", value_parser = clap::value_parser!(Formalism))]
+        formalism: Formalism,
+        /// end time [t_ff]
+        #[arg(long, default_value_t = 1.1)]
+        t_end: f64,
+        /// snapshot interval [t_ff]
+        #[arg(long, default_value_t = 0.01)]
+        dt_out: f64,
+        /// times of the maps [yr]
+        #[arg(long, value_delimiter = ',', default_value = "25500,27000")]
+        times_yr: Vec<f64>,
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// Write a snapshot in another code's format: `phantom` (Phantom's native dump, read by
     /// splash, sarracen and plonk) or `swift` (SWIFT-style HDF5, read by yt)
     Export {
@@ -610,6 +640,62 @@ fn execute(cli: Cli) -> Result<()> {
                 out.display(),
                 snapshot::snapshot_path(&out, 0).display()
             );
+        }
+        Command::Scan {
+            theta,
+            out,
+            n_sphere,
+            mu,
+            r_acc_au,
+            formalism,
+            t_end,
+            dt_out,
+            times_yr,
+            threads: t,
+        } => {
+            threads(t)?;
+            let base = lodestar::setup::collapse::CollapseOptions {
+                n_sphere,
+                mu,
+                r_acc_au,
+                formalism,
+                t_end_tff: t_end,
+                dt_out_tff: dt_out,
+                ..Default::default()
+            };
+            let report = lodestar::scan::scan(
+                &out,
+                &theta,
+                &base,
+                &lodestar::analyse::AnalyseOptions {
+                    v_threshold_kms: 1.0,
+                    disc_radius_au: 100.0,
+                    max_radius_au: 2000.0,
+                },
+                &times_yr,
+                true,
+            )?;
+            println!(
+                "{:>8} {:>10} {:>10} {:>9} {:>9} {:>12}  run",
+                "theta", "m_sink", "m_out", "v_max", "opening", "jet-field"
+            );
+            for (th, dir, row) in &report.runs {
+                if let Some(r) = row {
+                    let f = &r.outflow;
+                    println!(
+                        "{th:8.1} {:10.4} {:10.3e} {:9.3} {:9.1} {:12.1}  {}",
+                        r.sink_mass,
+                        f.mass,
+                        f.v_max,
+                        f.opening_angle,
+                        f.angle_jet_field,
+                        dir.display()
+                    );
+                }
+            }
+            for f in report.figures {
+                println!("{}", f.display());
+            }
         }
         Command::Export {
             snapshot: path,

@@ -49,3 +49,69 @@ fn projection_holds_the_mass_and_a_slice_reads_the_density() {
     println!("slice density {mean:.5}, particles {rho:.5}");
     assert!((mean / rho - 1.0).abs() < 0.02, "{mean} vs {rho}");
 }
+
+/// The collapse pipeline at its smallest: setup, a short run, `analyse` and every picture
+/// of `figures collapse`; the column density of the cloud holds its mass (issue 6: within
+/// 1 %).
+#[test]
+fn collapse_pictures_and_diagnostics_from_a_short_run() {
+    use lodestar::analyse::{analyse_run, AnalyseOptions};
+    use lodestar::setup::collapse::{collapse, CollapseOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let (parts, params, summary) = collapse(&CollapseOptions {
+        n_sphere: 1000,
+        t_end_tff: 0.02,
+        dt_out_tff: 0.01,
+        ..CollapseOptions::default()
+    })
+    .unwrap();
+    lodestar::setup::write_setup(dir.path(), parts, params, false).unwrap();
+    lodestar::simulation::run(&dir.path().join("run.toml"), false, false).unwrap();
+    let snaps = lodestar::snapshot::list_snapshots(dir.path()).unwrap();
+    assert_eq!(snaps.len(), 3);
+    let (rows, log) = analyse_run(
+        dir.path(),
+        &AnalyseOptions {
+            v_threshold_kms: 1.0,
+            disc_radius_au: 100.0,
+            max_radius_au: 2000.0,
+        },
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 3);
+    assert!(std::fs::read_to_string(log).unwrap().lines().count() == 3 + 3);
+    // in years: snapshots 0.01 t_ff apart
+    assert!((rows[1].time - 0.01 * summary.t_ff_yr).abs() < 1e-6 * summary.t_ff_yr);
+    assert_eq!(rows[2].n_sinks, 0);
+    // the column density, in a frame that holds every kernel of the box, holds its mass
+    let snap = lodestar::snapshot::read(&snaps[2].1).unwrap();
+    let h_max = snap.parts.h.iter().copied().fold(0.0, f64::max);
+    let half = snap.params.domain.max[0] + 2.0 * h_max;
+    let out = dir.path().join("column.png");
+    let held = lodestar::figures::render_snapshot(
+        &snap,
+        RenderQuantity::Density,
+        View::Project { axis: 0 },
+        Some(half),
+        128,
+        true,
+        &out,
+    )
+    .unwrap();
+    let mass: f64 = snap.parts.mass.iter().sum();
+    println!("column density holds {held:.6} of {mass:.6} (code units)");
+    assert!((held / mass - 1.0).abs() < 0.01, "{held} vs {mass}");
+    let figs = lodestar::figures::collapse(
+        &[dir.path().to_path_buf()],
+        &[0.0, 0.02 * summary.t_ff_yr],
+        600.0,
+        4000.0,
+        &dir.path().join("figs"),
+    )
+    .unwrap();
+    assert_eq!(figs.len(), 6);
+    for f in figs {
+        let bytes = std::fs::read(&f).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{}", f.display());
+    }
+}
