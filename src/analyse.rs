@@ -102,6 +102,7 @@ pub fn analyse_run(dir: &Path, o: &AnalyseOptions) -> Result<(Vec<Row>, PathBuf)
         f.v_max *= v_unit;
         f.v_above *= v_unit;
         f.v_below *= v_unit;
+        f.v_p99 *= v_unit;
         f.centre = f.centre.map(|c| c * l_unit);
         rows.push(Row {
             time: s.state.time * t_unit,
@@ -131,6 +132,7 @@ pub fn analyse_run(dir: &Path, o: &AnalyseOptions) -> Result<(Vec<Row>, PathBuf)
             f.mass,
             f.momentum,
             f.v_max,
+            f.v_p99,
             f.mass_above,
             f.mass_below,
             f.v_above,

@@ -105,8 +105,11 @@ struct GasSteps {
     /// y0, k1 and k2 of every evolved variable, in the integrator's order
     vars: Vec<[Vec<f64>; 3]>,
     bounds: Vec<Bounds>,
-    /// particles the limiter wakes: they end their step at the next tick
-    woken: Vec<bool>,
+    /// the tick at which a particle the limiter woke ends its step early: the first
+    /// multiple of the step of the bin it must reach, so that its next step starts on that
+    /// bin's grid (waking at any tick would leave it only the bins that divide that tick,
+    /// however deep, and the limiter would drag its neighbours after it)
+    woken: Vec<Option<u64>>,
 }
 
 impl GasSteps {
@@ -123,7 +126,7 @@ impl GasSteps {
             divv: [p.divv.clone(), p.divv.clone()],
             vars,
             bounds,
-            woken: vec![false; p.len()],
+            woken: vec![None; p.len()],
         }
     }
 
@@ -292,16 +295,15 @@ impl SinkSteps {
     }
 }
 
-/// Per tick: which particles are at a midpoint and which end a step (its end, or woken: a
-/// woken particle ends at the first tick on which a step of the deepest bin can start).
-fn events(phase: &[Phase], woken: &[bool], tick: u64) -> (Vec<bool>, Vec<bool>) {
-    let can_restart = tick.is_multiple_of(ticks(MAX_BIN));
+/// Per tick: which particles are at a midpoint and which end a step (its end, or its wake
+/// tick).
+fn events(phase: &[Phase], woken: &[Option<u64>], tick: u64) -> (Vec<bool>, Vec<bool>) {
     phase
         .par_iter()
         .zip(woken)
         .map(|(ph, &w)| {
             let at_event = ph.next_event() == tick;
-            let end = (w && can_restart) || (at_event && ph.has_k2);
+            let end = w == Some(tick) || (at_event && ph.has_k2);
             (at_event && !end, end)
         })
         .unzip()
@@ -354,7 +356,8 @@ impl Simulation {
             let gas_next = gas
                 .phase
                 .par_iter()
-                .map(Phase::next_event)
+                .zip(&gas.woken)
+                .map(|(ph, w)| w.map_or(ph.next_event(), |t| t.min(ph.next_event())))
                 .min()
                 .unwrap_or(BLOCK_TICKS);
             let have_sinks = !self.parts.sinks.is_empty();
@@ -410,11 +413,14 @@ impl Simulation {
                 }
             }
             // a wake is spent once the particle has ended its step
-            gas.woken.iter_mut().zip(&ends).for_each(|(w, &e)| *w &= !e);
+            gas.woken
+                .iter_mut()
+                .zip(&ends)
+                .filter(|(_, &e)| e)
+                .for_each(|(w, _)| *w = None);
             if prm.integrator.neighbour_limiter {
                 let tree = self.tree.as_ref().expect("tree built");
-                let GasSteps { phase, woken, .. } = &mut gas;
-                limit_steps(tree, &self.parts, &prm.domain, &ends, lists, phase, woken);
+                limit_steps(tree, &self.parts, &prm.domain, &ends, lists, &mut gas, tick);
             }
             gas.restart(&mut self.parts, &prm, &ends, tick);
             // the sinks: at their step's midpoint keep k2, at its end choose the next step,
@@ -501,9 +507,10 @@ fn limit_steps(
     domain: &Domain,
     ends: &[bool],
     density_lists: Vec<Option<CandidateList>>,
-    phase: &mut [Phase],
-    woken: &mut [bool],
+    gas: &mut GasSteps,
+    tick: u64,
 ) {
+    let GasSteps { phase, woken, .. } = gas;
     // only a particle more than LIMITER_BINS from the shallowest or the deepest bin can be
     // capped or wake a neighbour
     let (shallowest, deepest) = phase
@@ -582,8 +589,15 @@ fn limit_steps(
     }
     for (a, near) in neighbours.iter().flatten() {
         for &b in near {
-            if !all_ends[b] && phase[b].bin + LIMITER_BINS < phase[*a].bin {
-                woken[b] = true;
+            let target = phase[*a].bin.saturating_sub(LIMITER_BINS);
+            if !all_ends[b] && phase[b].bin < target {
+                // the first tick after this one on the target bin's grid, if the step of b
+                // does not end by then anyway
+                let at = (tick / ticks(target) + 1) * ticks(target);
+                let scheduled = phase[b].start + ticks(phase[b].bin);
+                if at < scheduled {
+                    woken[b] = Some(woken[b].map_or(at, |t| t.min(at)));
+                }
             }
         }
     }

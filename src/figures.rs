@@ -248,9 +248,7 @@ pub fn collapse(
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let label = |dir: &Path| -> Result<String> {
         let prm = crate::params::RunParams::load(&dir.join("run.toml"))?;
-        let formalism = prm
-            .mhd
-            .map_or("hydro".to_string(), |m| format!("{:?}", m.formalism));
+        let formalism = prm.mhd.map_or("hydro", |m| m.formalism.name());
         Ok(format!("{} ({formalism})", dir.display()))
     };
     let mut written = Vec::new();

@@ -173,10 +173,11 @@ enum Command {
     /// Run a validation suite at full resolution and print each figure beside its target
     /// (`mhd`: tests.md M1, M3, M4, M5, M7, a few hours on 2 cores, `--quick` ~1/10;
     /// `gravity`: G1, H4, H3, S3 and S5 (block against global steps), about half an hour,
-    /// `--quick` a tenth of the particles)
+    /// `--quick` a tenth of the particles; `collapse`: tests.md P2 with both formalisms,
+    /// N_sphere = 3e4 and r_acc = 1 au, `--quick` 1e4 and 5 au)
     Validate {
         /// which suite
-        #[arg(value_parser = ["mhd", "gravity"])]
+        #[arg(value_parser = ["mhd", "gravity", "collapse"])]
         suite: String,
         /// folder for the runs
         #[arg(long, default_value = "runs/validate")]
@@ -725,20 +726,32 @@ fn execute(cli: Cli) -> Result<()> {
                 },
             )?;
             println!(
-                "{:>12} {:>5} {:>10} {:>10} {:>8} {:>10} {:>10} {:>8} {:>8}",
-                "time", "sinks", "m_sink", "m_out", "v_max", "m_above", "m_below", "open", "jet-B"
+                "{:>12} {:>5} {:>10} {:>10} {:>8} {:>8} {:>10} {:>10} {:>8} {:>8} {:>8}",
+                "time",
+                "sinks",
+                "m_sink",
+                "m_out",
+                "v_max",
+                "v_99",
+                "m_above",
+                "m_below",
+                "vz_peak",
+                "open",
+                "jet-B"
             );
             for r in &rows {
                 let f = &r.outflow;
                 println!(
-                    "{:12.5e} {:5} {:10.3e} {:10.3e} {:8.3} {:10.3e} {:10.3e} {:8.1} {:8.1}",
+                    "{:12.5e} {:5} {:10.3e} {:10.3e} {:8.3} {:8.3} {:10.3e} {:10.3e} {:8.3} {:8.1} {:8.1}",
                     r.time,
                     r.n_sinks,
                     r.sink_mass,
                     f.mass,
                     f.v_max,
+                    f.v_p99,
                     f.mass_above,
                     f.mass_below,
+                    f.v_above.max(f.v_below),
                     f.opening_angle,
                     f.angle_jet_field
                 );
@@ -872,6 +885,10 @@ fn execute(cli: Cli) -> Result<()> {
             threads(t)?;
             let report = match suite.as_str() {
                 "gravity" => lodestar::validate::gravity::gravity(quick)?,
+                "collapse" => {
+                    let (n, r_acc) = if quick { (10_000, 5.0) } else { (30_000, 1.0) };
+                    lodestar::validate::collapse::validate(&out, n, r_acc)?
+                }
                 _ => lodestar::validate::mhd(&out, quick, formalism)?,
             };
             let missed = report.checks.iter().filter(|c| !c.pass).count();

@@ -219,6 +219,12 @@ pub struct SinkParams {
     pub h_soft: f64,
     /// the RKF1(2) tolerance for sinks (sphNG: 1e-9)
     pub tol: f64,
+    /// Phantom's `f_crit_override`: above f ρ_crit a sink forms from the densest gas without
+    /// the h, ∇·v, ∇·a and energy tests (0: never). A first hydrostatic core is thermally
+    /// supported (α = E_th/|E_grav| ≈ 1), so the α ≤ 1/2 test refuses it however dense it
+    /// gets; this is how the collapse forms its sink (the setup uses 100)
+    #[serde(default)]
+    pub f_crit_override: f64,
 }
 
 impl SinkParams {
@@ -233,6 +239,7 @@ impl SinkParams {
             r_crit: 5.0 * r_acc,
             h_soft: 0.0,
             tol: 1e-9,
+            f_crit_override: 0.0,
         }
     }
 
@@ -245,6 +252,7 @@ impl SinkParams {
             r_crit: r_acc,
             h_soft: 0.0,
             tol: 1e-9,
+            f_crit_override: 0.0,
         }
     }
 }
@@ -350,6 +358,9 @@ impl RunParams {
             range("sinks.r_crit", s.r_crit, s.r_acc, f64::MAX)?;
             positive("sinks.h_soft", s.h_soft, true)?;
             range("sinks.tol", s.tol, 1e-16, 1.0)?;
+            if s.f_crit_override != 0.0 {
+                range("sinks.f_crit_override", s.f_crit_override, 1.0, 1e12)?;
+            }
         }
         Ok(())
     }

@@ -403,7 +403,8 @@ pub fn creation_candidate(
         .filter(|&i| p.rho[i] > sp.rho_crit && far_from_sinks(i))
         .max_by(|&a, &b| p.rho[a].total_cmp(&p.rho[b]).then(p.id[b].cmp(&p.id[a])))
         .ok_or((Refusal::NoCandidate, none))?;
-    if 2.0 * p.h[cand] >= sp.r_acc {
+    let forced = sp.f_crit_override > 0.0 && p.rho[cand] > sp.f_crit_override * sp.rho_crit;
+    if 2.0 * p.h[cand] >= sp.r_acc && !forced {
         return Err((Refusal::SmoothingLengthTooLarge, none));
     }
     let xc = x_of(cand);
@@ -417,10 +418,13 @@ pub fn creation_candidate(
     if !neighbours.iter().all(|&i| active(i)) {
         return Err((Refusal::NeighbourInactive, none));
     }
+    let clump: Vec<usize> = (0..p.len()).filter(|&i| within(i, sp.r_acc)).collect();
+    if forced {
+        return Ok((cand, clump, none));
+    }
     if p.divv[cand] > 0.0 {
         return Err((Refusal::Expanding, none));
     }
-    let clump: Vec<usize> = (0..p.len()).filter(|&i| within(i, sp.r_acc)).collect();
     let vc = [p.vel[0][cand], p.vel[1][cand], p.vel[2][cand]];
     let ac = [p.acc[0][cand], p.acc[1][cand], p.acc[2][cand]];
     let mut e = ClumpEnergies::default();

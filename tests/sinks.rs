@@ -186,6 +186,15 @@ fn s2_each_creation_test_refuses_when_its_condition_fails() {
     let mut sim = cold_sphere(0.15);
     sim.parts.u.fill(10.0);
     assert_eq!(refusal(&sim), Some(Refusal::TooHot));
+    // Phantom's f_crit_override: above f ρ_crit the hot clump forms a sink all the same, and
+    // just below it is still refused
+    let rho_max = sim.parts.rho.iter().copied().fold(0.0, f64::max);
+    let sp = sim.params.sinks.as_mut().unwrap();
+    sp.f_crit_override = 0.99 * rho_max / sp.rho_crit;
+    assert_eq!(refusal(&sim), None);
+    let sp = sim.params.sinks.as_mut().unwrap();
+    sp.f_crit_override = 1.01 * rho_max / sp.rho_crit;
+    assert_eq!(refusal(&sim), Some(Refusal::TooHot));
     // fast solid-body spin about z, evaluated (∇·v = 0)
     let mut sim = cold_sphere(0.15);
     for i in 0..sim.parts.len() {

@@ -27,12 +27,15 @@ pub struct Outflow {
     pub momentum: f64,
     /// the largest radial speed of any gas
     pub v_max: f64,
-    /// outflow mass on either side of the disc plane (x·n > 0 and < 0)
+    /// mass moving away from the disc plane faster than the threshold along its normal n
+    /// (v_n x_n > 0 and |v_n| > v_threshold; tests.md P2's bipolar balance), on either side
     pub mass_above: f64,
     pub mass_below: f64,
     /// the largest speed along the disc normal, away from the plane, on either side
     pub v_above: f64,
     pub v_below: f64,
+    /// the 99th percentile of |v − v_c| (tests.md P2: an explosion shows here)
+    pub v_p99: f64,
     /// principal axis of the outflow directions: the eigenvector of the largest eigenvalue
     /// of the mass-weighted second-moment tensor of r̂ (zero when there is no outflow)
     pub axis: [f64; 3],
@@ -145,6 +148,7 @@ pub fn outflow(p: &Particles, o: &OutflowOptions) -> Outflow {
         mass_below: 0.0,
         v_above: 0.0,
         v_below: 0.0,
+        v_p99: 0.0,
         axis: [0.0; 3],
         opening_angle: 0.0,
         disc_normal,
@@ -156,6 +160,7 @@ pub fn outflow(p: &Particles, o: &OutflowOptions) -> Outflow {
         angle_disc_field: axis_angle(disc_normal, unit(b_disc)),
     };
     let mut moment = [[0.0; 3]; 3];
+    let mut speeds = Vec::with_capacity(p.len());
     for i in 0..p.len() {
         let d = sub([p.pos[0][i], p.pos[1][i], p.pos[2][i]], xc);
         let r = dot(d, d).sqrt();
@@ -164,28 +169,34 @@ pub fn outflow(p: &Particles, o: &OutflowOptions) -> Outflow {
         }
         let rhat = d.map(|c| c / r);
         let v = sub([p.vel[0][i], p.vel[1][i], p.vel[2][i]], vc);
+        let m = p.mass[i];
+        speeds.push(dot(v, v).sqrt());
+        let height = dot(d, disc_normal);
+        let v_normal = dot(v, disc_normal);
+        let away = v_normal * height > 0.0 && v_normal.abs() > o.v_threshold;
+        if height >= 0.0 {
+            f.v_above = f.v_above.max(v_normal);
+            f.mass_above += if away { m } else { 0.0 };
+        } else {
+            f.v_below = f.v_below.max(-v_normal);
+            f.mass_below += if away { m } else { 0.0 };
+        }
         let v_rad = dot(v, rhat);
         f.v_max = f.v_max.max(v_rad);
         if v_rad <= o.v_threshold {
             continue;
         }
-        let m = p.mass[i];
         f.mass += m;
         f.momentum += m * v_rad;
-        let height = dot(d, disc_normal);
-        let v_normal = dot(v, disc_normal);
-        if height >= 0.0 {
-            f.mass_above += m;
-            f.v_above = f.v_above.max(v_normal);
-        } else {
-            f.mass_below += m;
-            f.v_below = f.v_below.max(-v_normal);
-        }
         for a in 0..3 {
             for b in 0..3 {
                 moment[a][b] += m * rhat[a] * rhat[b];
             }
         }
+    }
+    if !speeds.is_empty() {
+        let k = ((speeds.len() - 1) as f64 * 0.99).round() as usize;
+        f.v_p99 = *speeds.select_nth_unstable_by(k, f64::total_cmp).1;
     }
     if f.mass > 0.0 {
         let (lambda, axis) = principal_axis(moment);
@@ -262,7 +273,10 @@ mod tests {
         // a ring at angle α: the rms angle is α exactly
         assert!((f.opening_angle - 10.0).abs() < 1e-6, "{}", f.opening_angle);
         assert!(axis_angle(f.axis, axis) < 1e-6);
-        assert!((f.mass_above - f.mass_below).abs() < 1e-12);
+        // both cones move away from the disc plane at |v_z| > 0.5
+        assert_eq!((f.mass_above, f.mass_below), (64.0, 64.0));
+        assert!((f.v_above - f.v_below).abs() < 1e-12 && f.v_above > 0.9);
+        assert!((f.v_p99 - 1.0).abs() < 1e-12);
         // the disc rotates about ẑ, the field is ẑ; the jet is tilted by atan(0.34/0.94)
         let tilt = (0.34f64).atan2(0.94).to_degrees();
         assert!((f.angle_jet_disc - tilt).abs() < 1e-6);

@@ -256,6 +256,9 @@ pub fn collapse(o: &CollapseOptions) -> Result<(Particles, RunParams, CollapseSu
         r_crit: 5.0 * r_acc,
         h_soft: 0.0,
         tol: 1e-9,
+        // the first core refuses the thermal test at any density (α ≈ 1); above 1e-8 g/cm³
+        // the sink forms regardless, as Phantom's f_crit_override = 100 does
+        f_crit_override: 100.0,
     });
     prm.integrator.block_steps = true;
 

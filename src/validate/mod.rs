@@ -13,6 +13,7 @@ use crate::snapshot;
 use crate::tree::wrap;
 use std::path::Path;
 
+pub mod collapse;
 pub mod gravity;
 
 /// One measured figure against its target.
