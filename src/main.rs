@@ -5,7 +5,7 @@ use lodestar::error::{Error, Result};
 use lodestar::params::{Formalism, RunParams};
 use lodestar::particles::Particles;
 use lodestar::plot::ProfileQuantity;
-use lodestar::render::RenderQuantity;
+use lodestar::render::{RenderQuantity, View};
 use lodestar::setup::gravity as sg;
 use lodestar::setup::mhd;
 use lodestar::{bench, setup, simulation, snapshot};
@@ -839,7 +839,14 @@ fn execute(cli: Cli) -> Result<()> {
             let total = lodestar::figures::render_snapshot(
                 &snap, quantity, view, half_width, pixels, !linear, &output,
             )?;
-            println!("{} (mass in frame {total:.6e})", output.display());
+            if quantity == RenderQuantity::Density && matches!(view, View::Project { .. }) {
+                println!(
+                    "{} (mass in frame {total:.6e} code units)",
+                    output.display()
+                );
+            } else {
+                println!("{}", output.display());
+            }
         }
         Command::Figures {
             which,

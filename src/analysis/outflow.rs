@@ -216,6 +216,12 @@ pub fn outflow(p: &Particles, o: &OutflowOptions) -> Outflow {
 mod tests {
     use super::*;
 
+    const OPTIONS: OutflowOptions = OutflowOptions {
+        v_threshold: 0.5,
+        disc_radius: 1.0,
+        max_radius: 10.0,
+    };
+
     /// Gas on two cones of half-angle `alpha` about `axis`, moving outwards at speed 1,
     /// plus a disc rotating about ẑ with B along ẑ.
     fn bipolar(axis: [f64; 3], alpha_deg: f64) -> Particles {
@@ -259,14 +265,7 @@ mod tests {
     fn finds_the_jet_axis_and_its_opening_angle() {
         let axis = [0.0, 0.34, 0.94];
         let p = bipolar(axis, 10.0);
-        let f = outflow(
-            &p,
-            &OutflowOptions {
-                v_threshold: 0.5,
-                disc_radius: 1.0,
-                max_radius: 10.0,
-            },
-        );
+        let f = outflow(&p, &OPTIONS);
         assert_eq!(f.mass, 128.0);
         assert!((f.momentum - 128.0).abs() < 1e-9);
         assert!((f.v_max - 1.0).abs() < 1e-12);
@@ -292,14 +291,7 @@ mod tests {
                 *v = -*v;
             }
         }
-        let f = outflow(
-            &p,
-            &OutflowOptions {
-                v_threshold: 0.5,
-                disc_radius: 1.0,
-                max_radius: 10.0,
-            },
-        );
+        let f = outflow(&p, &OPTIONS);
         assert_eq!(f.mass, 0.0);
         assert_eq!(f.opening_angle, 0.0);
     }
