@@ -115,3 +115,43 @@ fn collapse_pictures_and_diagnostics_from_a_short_run() {
         assert_eq!(&bytes[1..4], b"PNG", "{}", f.display());
     }
 }
+
+/// `lodestar scan` end to end at its smallest: two field angles, each set up, run and
+/// analysed, then resumed (nothing left to do) by a second scan, with the comparison figures.
+#[test]
+fn scan_runs_each_angle_and_resumes() {
+    use lodestar::analyse::AnalyseOptions;
+    use lodestar::setup::collapse::CollapseOptions;
+    let dir = tempfile::tempdir().unwrap();
+    let base = CollapseOptions {
+        n_sphere: 1000,
+        t_end_tff: 0.01,
+        dt_out_tff: 0.01,
+        ..CollapseOptions::default()
+    };
+    let analyse = AnalyseOptions {
+        v_threshold_kms: 1.0,
+        disc_radius_au: 100.0,
+        max_radius_au: 2000.0,
+    };
+    let thetas = [0.0, 90.0];
+    for _ in 0..2 {
+        let report =
+            lodestar::scan::scan(dir.path(), &thetas, &base, &analyse, &[0.0, 244.0], false)
+                .unwrap();
+        assert_eq!(report.runs.len(), 2);
+        assert_eq!(report.figures.len(), 6);
+        for (theta, run, row) in &report.runs {
+            assert_eq!(run, &lodestar::scan::run_dir(dir.path(), *theta));
+            assert!(row.is_some());
+            assert_eq!(lodestar::snapshot::list_snapshots(run).unwrap().len(), 2);
+        }
+    }
+    // the field of each run follows its angle
+    let snap = lodestar::snapshot::read(&lodestar::snapshot::snapshot_path(
+        &lodestar::scan::run_dir(dir.path(), 90.0),
+        0,
+    ))
+    .unwrap();
+    assert!(snap.parts.bfield[2][0].abs() < 1e-12 * snap.parts.bfield[0][0].abs());
+}
