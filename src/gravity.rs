@@ -58,6 +58,7 @@ pub fn compute_gravity<L: Lane>(
         zeta_omega: &zeta_omega,
         domain,
         prm,
+        active,
     };
     let walkers: Vec<usize> = walk_groups(tree)
         .into_iter()
@@ -116,6 +117,9 @@ struct Ctx<'a> {
     zeta_omega: &'a [f64],
     domain: &'a Domain,
     prm: &'a GravityParams,
+    /// only these particles of a walked group are evaluated (the walk's sources serve them
+    /// all; an inactive particle's result would be discarded)
+    active: Active<'a>,
 }
 
 /// The sources of one group: direct particles and accepted nodes, SoA, positions relative
@@ -233,6 +237,9 @@ fn gravity_group<L: Lane>(
         std::array::from_fn(|d| periodic.then(|| (size[d], 1.0 / size[d])));
     let out = (g.start..g.end)
         .map(|i| {
+            if !ctx.active.has(i) {
+                return GravityAcc::default();
+            }
             let xa: [f64; 3] =
                 std::array::from_fn(|d| wrap(parts.pos[d][i] - gc[d], size[d], periodic));
             let xa_l = xa.map(L::splat);
@@ -269,7 +276,7 @@ fn gravity_group<L: Lane>(
             }
         })
         .collect();
-    let count = (g.end - g.start) as u64;
+    let count = (g.start..g.end).filter(|&i| ctx.active.has(i)).count() as u64;
     let stats = GravityStats {
         pairs: count * src.mass.len() as u64,
         nodes: count * src.node_mass.len() as u64,
