@@ -28,7 +28,7 @@ pub struct Row {
 
 /// Scale factors from code units to the output units: (time, length, speed, mass).
 pub fn output_scales(units: &Units) -> (f64, f64, f64, f64) {
-    if units.udist == 1.0 && units.umass == 1.0 {
+    if units.is_dimensionless() {
         (1.0, 1.0, 1.0, 1.0)
     } else {
         (
@@ -156,8 +156,6 @@ pub fn analyse_run(dir: &Path, o: &AnalyseOptions) -> Result<(Vec<Row>, PathBuf)
         text.push('\n');
     }
     let path = dir.join("outflow.txt");
-    let tmp = dir.join("outflow.txt.tmp");
-    std::fs::write(&tmp, text).map_err(|e| Error::io(&tmp, e))?;
-    std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))?;
+    snapshot::write_atomic(&path, text.as_bytes())?;
     Ok((rows, path))
 }

@@ -470,16 +470,9 @@ pub fn phantom_dump(s: &Snapshot) -> Result<PhantomDump> {
     })
 }
 
-/// Writes `bytes` to `path` through a temporary file.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
-}
-
 /// `lodestar export --format phantom`.
 pub fn write_phantom(s: &Snapshot, path: &Path) -> Result<()> {
-    write_atomic(path, &encode(&phantom_dump(s)?))
+    crate::snapshot::write_atomic(path, &encode(&phantom_dump(s)?))
 }
 
 /// `lodestar export --format swift`.

@@ -45,7 +45,7 @@ pub fn parse_view(project: Option<&str>, slice: Option<&str>) -> Result<View> {
 
 /// Whether a snapshot's run has physical units (the collapse) or is dimensionless.
 fn physical(snap: &Snapshot) -> bool {
-    snap.units.udist != 1.0 || snap.units.umass != 1.0
+    !snap.units.is_dimensionless()
 }
 
 /// The factor from code units to the unit a picture shows a quantity in, and that unit's
@@ -246,10 +246,11 @@ pub fn collapse(
         ));
     }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let label = |dir: &Path| -> Result<String> {
+    // each run's label and units, from its run.toml
+    let run_info = |dir: &Path| -> Result<(String, crate::units::Units)> {
         let prm = crate::params::RunParams::load(&dir.join("run.toml"))?;
         let formalism = prm.mhd.map_or("hydro", |m| m.formalism.name());
-        Ok(format!("{} ({formalism})", dir.display()))
+        Ok((format!("{} ({formalism})", dir.display()), prm.units))
     };
     let mut written = Vec::new();
     // maps: rows are runs, columns times
@@ -257,10 +258,9 @@ pub fn collapse(
     let mut speed = Vec::new();
     let mut last = Vec::new();
     for dir in runs {
-        let name = label(dir)?;
+        let (name, units) = run_info(dir)?;
         for (k, &t_yr) in times_yr.iter().enumerate() {
-            let probe = snapshot_near(dir, 0.0)?;
-            let snap = snapshot_near(dir, t_yr * YEAR_S / probe.units.utime())?;
+            let snap = snapshot_near(dir, t_yr * YEAR_S / units.utime())?;
             let w = half_width_au * AU_CM / snap.units.udist;
             let extent = [-w, w, -w, w];
             for (quantity, view, list) in [
@@ -358,11 +358,10 @@ pub fn collapse(
     let mut masses = Vec::new();
     let mut origins = Vec::new();
     for dir in runs {
-        let name = label(dir)?;
-        let probe = snapshot_near(dir, 0.0)?;
+        let (name, units) = run_info(dir)?;
         let (t_unit, m_unit) = (
-            probe.units.utime() / YEAR_S,
-            probe.units.umass / crate::units::SOLAR_MASS_G,
+            units.utime() / YEAR_S,
+            units.umass / crate::units::SOLAR_MASS_G,
         );
         let c = ev_columns(dir, "evolution.ev", &["time", "msink_total"])?;
         masses.push((

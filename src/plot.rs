@@ -56,7 +56,7 @@ pub fn profile(
     let eos = snap.eos;
     let gamma = eos.gamma;
     let u = snap.units;
-    let physical = u.udist != 1.0 || u.umass != 1.0;
+    let physical = !u.is_dimensionless();
     let (length, speed, dens, time) = if physical {
         (
             u.udist / AU_CM,

@@ -266,6 +266,16 @@ fn read_array<T: H5Type>(
 }
 
 /// Reads a snapshot, checking every dataset's presence and shape.
+/// Writes `bytes` to `path` through `path.partial` and a rename, so the file appears
+/// complete or not at all.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".partial");
+    let tmp = std::path::PathBuf::from(tmp);
+    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
 /// The time in a snapshot's header, without reading its particles.
 pub fn read_time(path: &Path) -> Result<f64> {
     hdf5::silence_errors(true);

@@ -30,6 +30,12 @@ impl Units {
         umass: 1.0,
     };
 
+    /// Whether these are the verification problems' dimensionless units (pictures and
+    /// diagnostics then stay in code units rather than au, years and km/s).
+    pub fn is_dimensionless(&self) -> bool {
+        *self == Units::DIMENSIONLESS
+    }
+
     /// Time unit with G = 1 [s]: sqrt(udist³ / (G umass)).
     pub fn utime(&self) -> f64 {
         (self.udist.powi(3) / (G_CGS * self.umass)).sqrt()

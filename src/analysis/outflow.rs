@@ -3,6 +3,7 @@
 //! normal, the rotation axis and the field.
 
 use crate::particles::Particles;
+use crate::sinks::{cross, dot, sub};
 
 /// What counts as outflow, and where the disc is.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -51,22 +52,6 @@ pub struct Outflow {
     pub angle_jet_rotation: f64,
     pub angle_jet_field: f64,
     pub angle_disc_field: f64,
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
 }
 
 fn unit(a: [f64; 3]) -> [f64; 3] {

@@ -356,8 +356,5 @@ pub fn write_setup(dir: &Path, mut parts: Particles, params: RunParams, force: b
     }
     sim.evaluate()?;
     snapshot::write(&snapshot_path(dir, 0), &sim.parts, &sim.state, &sim.params)?;
-    let tmp = dir.join("run.toml.tmp");
-    std::fs::write(&tmp, sim.params.to_toml()).map_err(|e| Error::io(&tmp, e))?;
-    std::fs::rename(&tmp, &toml_path).map_err(|e| Error::io(&toml_path, e))?;
-    Ok(())
+    snapshot::write_atomic(&toml_path, sim.params.to_toml().as_bytes())
 }
