@@ -509,6 +509,17 @@ fn threads(n: Option<usize>) -> Result<()> {
     Ok(())
 }
 
+/// The `--threads` of the commands that take one.
+fn thread_option(command: &Command) -> Option<usize> {
+    match command {
+        Command::Run { threads, .. }
+        | Command::Scan { threads, .. }
+        | Command::Validate { threads, .. }
+        | Command::Bench { threads, .. } => *threads,
+        _ => None,
+    }
+}
+
 fn execute(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Setup { problem } => {
@@ -652,9 +663,8 @@ fn execute(cli: Cli) -> Result<()> {
             t_end,
             dt_out,
             times_yr,
-            threads: t,
+            threads: _,
         } => {
-            threads(t)?;
             let base = lodestar::setup::collapse::CollapseOptions {
                 n_sphere,
                 mu,
@@ -760,11 +770,10 @@ fn execute(cli: Cli) -> Result<()> {
         }
         Command::Run {
             params,
-            threads: t,
+            threads: _,
             resume,
             quiet,
         } => {
-            threads(t)?;
             let s = simulation::run(&params, resume, !quiet)?;
             if !quiet {
                 let c = s.counters;
@@ -887,9 +896,8 @@ fn execute(cli: Cli) -> Result<()> {
             out,
             quick,
             formalism,
-            threads: t,
+            threads: _,
         } => {
-            threads(t)?;
             let report = match suite.as_str() {
                 "gravity" => lodestar::validate::gravity::gravity(quick)?,
                 "collapse" => {
@@ -914,7 +922,7 @@ fn execute(cli: Cli) -> Result<()> {
             problem,
             physics,
             n,
-            threads: t,
+            threads: _,
             repeats,
             no_scalar,
         } => {
@@ -930,8 +938,7 @@ fn execute(cli: Cli) -> Result<()> {
                 "hydro+gravity" => (false, true),
                 "mhd+gravity" => (true, true),
                 "gravity" => {
-                    threads(t)?;
-                    let sizes: Vec<usize> = [10_000, 100_000, 1_000_000]
+                            let sizes: Vec<usize> = [10_000, 100_000, 1_000_000]
                         .into_iter()
                         .filter(|&s| s <= n.max(10_000))
                         .collect();
@@ -945,7 +952,6 @@ fn execute(cli: Cli) -> Result<()> {
                     ))
                 }
             };
-            threads(t)?;
             let report = bench::run(n, mhd, gravity, repeats, !no_scalar)?;
             print!("{}", report.render());
         }
@@ -961,7 +967,11 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
-    match execute(cli) {
+    // the command runs on a worker of the pool, so that every parallel loop of the passes
+    // starts in-worker instead of handing its work to the pool and putting this thread to
+    // sleep until it is done: with block steps a tick has dozens of small loops
+    let result = threads(thread_option(&cli.command)).and_then(|()| rayon::scope(|_| execute(cli)));
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("lodestar: error: {e}");
