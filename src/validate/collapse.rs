@@ -1,5 +1,6 @@
 //! `lodestar validate collapse`: tests.md P2 at reduced resolution, both formalisms. Each run
-//! goes from the setup through sink formation to 1.03 t_ff; the checks are the sink's
+//! goes from the setup through sink formation, average-h to 1.05 t_ff (issue 6: carry on at
+//! least that far where Phantom stops at 1.022), standard to 1.03; the checks are the sink's
 //! formation time, and at 1.021 t_ff the outflow: its speeds, its balance across the disc
 //! plane, and the contrast between average-h and standard. A snapshot is written at the
 //! check time into OUT/<formalism>/ for pictures.
@@ -105,6 +106,9 @@ pub fn collapse_run(
     Ok(run)
 }
 
+/// How far the average-h run goes [t_ff].
+const AVERAGE_H_END: f64 = 1.05;
+
 /// Both formalisms at `n_sphere` (r_acc = `r_acc_au`), checked against tests.md P2.
 pub fn validate(out: &Path, n_sphere: usize, r_acc_au: f64) -> Result<Report> {
     let mut r = Report::default();
@@ -116,7 +120,11 @@ pub fn validate(out: &Path, n_sphere: usize, r_acc_au: f64) -> Result<Report> {
             formalism,
             ..CollapseOptions::default()
         };
-        let run = collapse_run(&o, 1.021, 1.03, out)?;
+        let t_end = match formalism {
+            Formalism::AverageH => AVERAGE_H_END,
+            Formalism::Standard => 1.03,
+        };
+        let run = collapse_run(&o, 1.021, t_end, out)?;
         println!(
             "{}: sink at {:.4} t_ff, rho_max = rho_sink after {:.0} s, {:.3e} particle-updates in {:.0} s, reached {:.4} t_ff{}",
             formalism.name(),
@@ -139,8 +147,8 @@ pub fn validate(out: &Path, n_sphere: usize, r_acc_au: f64) -> Result<Report> {
             r.add(
                 name("reached [t_ff], no timestep collapse"),
                 run.t_reached,
-                "≥ 1.03",
-                run.failure.is_none() && run.t_reached >= 1.03 - 1e-9,
+                "≥ 1.05",
+                run.failure.is_none() && run.t_reached >= AVERAGE_H_END - 1e-9,
             );
             if let Some(f) = &run.at_check {
                 r.add(
