@@ -27,6 +27,7 @@ use crate::tree::Tree;
 use bumpalo::Bump;
 use lodestar_kernels::min_image;
 use rayon::prelude::*;
+use std::time::Instant;
 
 /// Ticks in a block: the step of bin 0.
 const BLOCK_TICKS: u64 = 1 << (MAX_BIN + 1);
@@ -352,6 +353,7 @@ impl Simulation {
         let mut tick = 0u64;
         let evolve_u = evolves_u(&prm.eos);
         let floor = bin_step(MAX_BIN, length);
+        let mut last_report = Instant::now();
         while tick < BLOCK_TICKS {
             let gas_next = gas
                 .phase
@@ -382,6 +384,21 @@ impl Simulation {
                 Active::Only(&active),
             )?;
             self.density_stats = stats;
+            if self
+                .progress_every
+                .is_some_and(|every| last_report.elapsed() >= every)
+            {
+                last_report = Instant::now();
+                let n_active = active.iter().filter(|&&a| a).count();
+                let rho_max = self.parts.rho.iter().copied().fold(0.0, f64::max);
+                println!(
+                    "  t = {time:.6e}  in a block: {:.4} of it, step {}, {n_active} active, deepest bin {} (dt = {:.3e}), rho_max = {rho_max:.3e}",
+                    tick as f64 / BLOCK_TICKS as f64,
+                    self.state.step,
+                    deepest(&gas.phase),
+                    bin_step(deepest(&gas.phase), length),
+                );
+            }
             gas.record_midpoints(&mut self.parts, &prm, &mids);
             // new bins for the particles that ended a step
             let p = &self.parts;

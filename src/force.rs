@@ -32,10 +32,12 @@ fn per_particle(n: usize, g: &(dyn Fn(usize) -> f64 + Sync)) -> Vec<f64> {
 
 fn thermo(parts: &Particles, prm: &RunParams) -> Thermo {
     let n = parts.len();
-    let eos = |i: usize| pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i]);
-    let pressure = per_particle(n, &|i| eos(i).0);
+    let (pressure, c_sound): (Vec<f64>, Vec<f64>) = (0..n)
+        .into_par_iter()
+        .map(|i| pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i]))
+        .unzip();
     Thermo {
-        c_sound: per_particle(n, &|i| eos(i).1),
+        c_sound,
         p_term: per_particle(n, &|i| {
             pressure[i] / (parts.omega[i] * parts.rho[i] * parts.rho[i])
         }),

@@ -18,7 +18,7 @@ use crate::snapshot::{self, list_snapshots, snapshot_path, IntegratorState};
 use crate::tree::Tree;
 use lodestar_kernels::Simd;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Which instantiation of the pair loops runs: the SIMD batches or the scalar reference.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -51,6 +51,9 @@ pub struct Simulation {
     /// particles accreted by sinks since the caller last drained this
     pub accretions: Vec<Accretion>,
     pub(crate) tree: Option<Tree>,
+    /// with block steps, a line on stdout at most this often from inside a block (a block
+    /// near sink formation can take many minutes); None for silence
+    pub progress_every: Option<Duration>,
 }
 
 /// Density then forces of the `active` particles at the current state, with the tree
@@ -64,6 +67,14 @@ pub(crate) fn evaluate(
     active: Active,
 ) -> Result<(DensityStats, Vec<Option<CandidateList>>)> {
     let t0 = Instant::now();
+    if !active.any(0..parts.len()) {
+        // a tick of the sinks' own step (it can be shorter than every gas step): they need
+        // the pull of the gas where it now is, and no pass has anything to do
+        sink_gravity(parts, active);
+        counters.gravity_seconds += t0.elapsed().as_secs_f64();
+        counters.evaluations += 1;
+        return Ok((DensityStats::default(), vec![None; tree.groups.len()]));
+    }
     tree.refresh(parts);
     let t1 = Instant::now();
     let domain = &params.domain;
@@ -122,6 +133,7 @@ impl Simulation {
             density_stats: DensityStats::default(),
             accretions: Vec::new(),
             tree: None,
+            progress_every: None,
         }
     }
 
@@ -428,6 +440,7 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
         )));
     }
     let mut sim = Simulation::new(snap.parts, params, snap.state);
+    sim.progress_every = verbose.then(|| Duration::from_secs(60));
     let wall = Instant::now();
     if !sim.state.have_derivatives {
         sim.evaluate()?;

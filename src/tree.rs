@@ -179,7 +179,7 @@ impl Tree {
                 m.com = m.com.map(|c| c / m.mass);
                 for i in n.start..n.end {
                     let x = std::array::from_fn(|d| parts.pos[d][i] - m.com[d]);
-                    m.add_shifted(parts.mass[i], x, &[0.0; 6], &[0.0; 10]);
+                    m.add_point(parts.mass[i], x);
                     m.size = m.size.max(norm(x));
                 }
                 m

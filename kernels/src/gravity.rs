@@ -184,6 +184,17 @@ impl Moments {
         }
     }
 
+    /// Adds a point of mass m at offset δ from this centre of mass: [`Self::add_shifted`]
+    /// without moments of its own, to the same bits.
+    pub fn add_point(&mut self, m: f64, delta: [f64; 3]) {
+        for (s, &(i, j)) in self.second.iter_mut().zip(PAIRS.iter()) {
+            *s += m * delta[i] * delta[j];
+        }
+        for (t, &(i, j, k)) in self.third.iter_mut().zip(TRIPLES.iter()) {
+            *t += m * delta[i] * delta[j] * delta[k];
+        }
+    }
+
     /// The traceless quadrupole Q_ij = 3 S_ij − tr(S) δ_ij.
     pub fn quadrupole(&self) -> [f64; 6] {
         let trace = self.second[0] + self.second[3] + self.second[5];
@@ -235,6 +246,17 @@ mod tests {
         assert!((ab.phi - ba.phi).abs() < 1e-15);
     }
 
+    #[test]
+    fn a_point_adds_as_a_body_without_moments() {
+        let (mut point, mut body) = (Moments::default(), Moments::default());
+        for (m, d) in [(0.7, [0.3, -1.1, 2.5]), (1.9, [-0.2, 0.45, -0.8])] {
+            point.add_point(m, d);
+            body.add_shifted(m, d, &[0.0; 6], &[0.0; 10]);
+        }
+        assert_eq!(point.second, body.second);
+        assert_eq!(point.third, body.third);
+    }
+
     /// Moments of point masses about their centre of mass, as the tree computes them.
     fn moments(points: &[(f64, [f64; 3])]) -> ([f64; 3], NodeSide<f64>) {
         let mut m = Moments::default();
@@ -247,7 +269,7 @@ mod tests {
         m.com = m.com.map(|c| c / m.mass);
         for &(mass, x) in points {
             let y = std::array::from_fn(|k| x[k] - m.com[k]);
-            m.add_shifted(mass, y, &[0.0; 6], &[0.0; 10]);
+            m.add_point(mass, y);
         }
         (m.com, m.node_side())
     }
