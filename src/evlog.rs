@@ -91,9 +91,18 @@ fn row(time: f64, t: &Totals) -> String {
     format_row(&vals)
 }
 
+fn format_cell(v: f64) -> String {
+    format!("{v:18.10e}")
+}
+
 fn format_row(vals: &[f64]) -> String {
-    let cells: Vec<String> = vals.iter().map(|v| format!("{v:18.10e}")).collect();
+    let cells: Vec<String> = vals.iter().map(|&v| format_cell(v)).collect();
     format!("{}\n", cells.join(" "))
+}
+
+/// A value as a row holds it.
+fn printed(v: f64) -> f64 {
+    format_cell(v).trim().parse().unwrap_or(v)
 }
 
 impl EvLog {
@@ -117,6 +126,8 @@ impl EvLog {
             Err(e) => return Err(Error::io(path, e)),
         };
         let mut kept = header(columns);
+        // rows hold 11 digits: the snapshot's own row is the one at its time as printed
+        let last = printed(time);
         for line in text.lines().filter(|l| !l.starts_with('#')) {
             let t: f64 = line
                 .split_whitespace()
@@ -125,7 +136,7 @@ impl EvLog {
                 .ok_or_else(|| {
                     Error::Usage(format!("{}: malformed row {line:?}", path.display()))
                 })?;
-            if t <= time * (1.0 + 1e-12) {
+            if t <= last {
                 kept.push_str(line);
                 kept.push('\n');
             }
@@ -192,4 +203,26 @@ pub fn read(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
         }
     }
     Ok((names, rows))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resume_keeps_the_row_of_the_snapshot_even_where_its_time_prints_rounded_up() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sinks.ev");
+        const COLUMNS: [&str; 2] = ["time", "value"];
+        // 8.70805139996 prints as 8.7080514000e0, above the time itself
+        let t_snap = 8.70805139996;
+        assert!(printed(t_snap) > t_snap);
+        let mut log = EvLog::create(&path, &COLUMNS).unwrap();
+        log.append_values(&[vec![1.0, 1.0], vec![t_snap, 2.0], vec![8.8, 3.0]])
+            .unwrap();
+        EvLog::resume(&path, &COLUMNS, t_snap).unwrap();
+        let (_, rows) = read(&path).unwrap();
+        let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+        assert_eq!(times, vec![1.0, printed(t_snap)]);
+    }
 }
