@@ -179,8 +179,10 @@ impl GasSteps {
     }
 
     /// Predicts every particle to `tick`: x, h, ρ(h) and the evolved variables (exactly the
-    /// RKF1(2) predictor at a midpoint and update at an end).
-    fn predict(&self, p: &mut Particles, prm: &RunParams, tick: u64, unit: f64) {
+    /// RKF1(2) predictor at a midpoint and update at an end); with `full` false only x and
+    /// v, for a tick of the sinks alone (their pull and their accretion read nothing else,
+    /// and every prediction starts afresh from the step's start values).
+    fn predict(&self, p: &mut Particles, prm: &RunParams, tick: u64, unit: f64, full: bool) {
         let w: Vec<(f64, f64, f64, f64)> = self
             .phase
             .par_iter()
@@ -194,20 +196,24 @@ impl GasSteps {
                 *x = self.x0[d][i] + tau * (w1 * v0[i] + w2 * v_mid);
             });
         }
+        let motion = if full { usize::MAX } else { 3 };
         let hfact = prm.density.hfact;
         let [d0, d2] = &self.divv;
-        p.h.par_iter_mut()
-            .zip(p.rho.par_iter_mut())
-            .zip(&p.mass)
-            .enumerate()
-            .for_each(|(i, ((h, rho), m))| {
-                let (tau, w1, w2, _) = w[i];
-                *h = self.h0[i] * (tau * (w1 * d0[i] + w2 * d2[i]) / 3.0).exp();
-                *rho = m * (hfact / *h).powi(3);
-            });
+        if full {
+            p.h.par_iter_mut()
+                .zip(p.rho.par_iter_mut())
+                .zip(&p.mass)
+                .enumerate()
+                .for_each(|(i, ((h, rho), m))| {
+                    let (tau, w1, w2, _) = w[i];
+                    *h = self.h0[i] * (tau * (w1 * d0[i] + w2 * d2[i]) / 3.0).exp();
+                    *rho = m * (hfact / *h).powi(3);
+                });
+        }
         for ((y, _, _), ([y0, k1, k2], bounds)) in evolved(p, prm)
             .into_iter()
             .zip(self.vars.iter().zip(&self.bounds))
+            .take(motion)
         {
             let (lo, hi) = bounds.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
             y.par_iter_mut().enumerate().for_each(|(i, y)| {
@@ -219,6 +225,9 @@ impl GasSteps {
 
     /// Keeps the current derivatives of the particles at their midpoint as k2.
     fn record_midpoints(&mut self, p: &mut Particles, prm: &RunParams, mids: &[bool]) {
+        if !mids.contains(&true) {
+            return;
+        }
         for ((_, k, _), [_, _, k2]) in evolved(p, prm).into_iter().zip(&mut self.vars) {
             k2.par_iter_mut()
                 .zip(k.par_iter())
@@ -240,6 +249,9 @@ impl GasSteps {
     /// Starts new steps at `tick` for the particles that ended one: y0, k1 from the current
     /// state and derivatives, in the bins already set.
     fn restart(&mut self, p: &mut Particles, prm: &RunParams, ends: &[bool], tick: u64) {
+        if !ends.contains(&true) {
+            return;
+        }
         for ((y, k, _), [y0, k1, _]) in evolved(p, prm).into_iter().zip(&mut self.vars) {
             for (i, &e) in ends.iter().enumerate() {
                 if e {
@@ -371,7 +383,8 @@ impl Simulation {
             let time = t_start + tick as f64 * unit;
             let (mids, ends) = events(&gas.phase, &gas.woken, tick);
             let active: Vec<bool> = mids.iter().zip(&ends).map(|(m, e)| m | e).collect();
-            gas.predict(&mut self.parts, &prm, tick, unit);
+            let gas_event = active.par_iter().any(|&a| a);
+            gas.predict(&mut self.parts, &prm, tick, unit, gas_event);
             sinks.predict(&mut self.parts, tick, unit);
             self.state.time = time;
             let tree = self.tree.as_mut().expect("tree built");
@@ -527,6 +540,9 @@ fn limit_steps(
     gas: &mut GasSteps,
     tick: u64,
 ) {
+    if !ends.contains(&true) {
+        return;
+    }
     let GasSteps { phase, woken, .. } = gas;
     // only a particle more than LIMITER_BINS from the shallowest or the deepest bin can be
     // capped or wake a neighbour
