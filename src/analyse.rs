@@ -40,13 +40,14 @@ pub fn output_scales(units: &Units) -> (f64, f64, f64, f64) {
     }
 }
 
-const COLUMNS: [&str; 22] = [
+const COLUMNS: [&str; 23] = [
     "time",
     "nsink",
     "msink",
     "mout",
     "pout",
     "vmax",
+    "vp99",
     "mout_above",
     "mout_below",
     "vz_above",
@@ -125,7 +126,7 @@ pub fn analyse_run(dir: &Path, o: &AnalyseOptions) -> Result<(Vec<Row>, PathBuf)
     for r in &rows {
         let f = &r.outflow;
         let r_centre = f.centre.iter().map(|c| c * c).sum::<f64>().sqrt();
-        let values = [
+        let values: [f64; COLUMNS.len()] = [
             r.time,
             r.n_sinks as f64,
             r.sink_mass,

@@ -79,7 +79,12 @@ fn collapse_pictures_and_diagnostics_from_a_short_run() {
     )
     .unwrap();
     assert_eq!(rows.len(), 3);
-    assert!(std::fs::read_to_string(log).unwrap().lines().count() == 3 + 3);
+    let text = std::fs::read_to_string(log).unwrap();
+    assert!(text.lines().count() == 3 + 3);
+    // the header names every column of the rows, with the Phantom-style `.ev` reader
+    let (names, values) = lodestar::evlog::read(&dir.path().join("outflow.txt")).unwrap();
+    assert_eq!(values.len(), 3);
+    assert!(values.iter().all(|v| v.len() == names.len()), "{names:?}");
     // in years: snapshots 0.01 t_ff apart
     assert!((rows[1].time - 0.01 * summary.t_ff_yr).abs() < 1e-6 * summary.t_ff_yr);
     assert_eq!(rows[2].n_sinks, 0);
