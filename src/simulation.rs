@@ -109,6 +109,13 @@ pub(crate) fn evaluate(
             KernelPath::Simd => compute_gravity::<Simd>(parts, tree, domain, g, active),
             KernelPath::Scalar => compute_gravity::<f64>(parts, tree, domain, g, active),
         };
+    } else if !parts.sinks.is_empty() {
+        // without self-gravity Φ is the sinks' alone, which sink_gravity adds
+        for (i, phi) in parts.gpot.iter_mut().enumerate() {
+            if active.has(i) {
+                *phi = 0.0;
+            }
+        }
     }
     sink_gravity(parts, active);
     let t5 = Instant::now();

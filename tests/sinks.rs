@@ -408,3 +408,47 @@ fn s4_kepler_orbit_drifts_as_the_sphng_scheme() {
         last = (me, ml);
     }
 }
+
+/// Without self-gravity a particle's potential is the sinks' alone, set afresh at every
+/// evaluation: E_pot = Σ_gas m_a (−M/r_a), half counted on the gas side and half on the
+/// sink's, and it must not pile up over repeated evaluations.
+#[test]
+fn without_self_gravity_the_potential_is_the_sinks_at_every_evaluation() {
+    let nx = 8;
+    let (dx, domain) = lodestar::setup::unit_box(nx).unwrap();
+    let mut p = Particles::default();
+    fill_lattice(
+        &mut p,
+        Lattice::Cubic,
+        domain.min,
+        domain.max,
+        dx,
+        dx.powi(3),
+        |_| ([0.0; 3], 1.0),
+    );
+    let params = lodestar::setup::adiabatic_params("lattice", 5.0 / 3.0, domain, 1.0, 1.0);
+    assert!(params.gravity.is_none());
+    let (m_sink, xs) = (2.0, [0.013, -0.021, 0.007]);
+    p.sinks.push(0, m_sink, xs, [0.0; 3], 0.5 * dx, 0.0, 0.0);
+    p.alpha.fill(params.viscosity.alpha);
+    let mut sim = Simulation::new(p, params, IntegratorState::START);
+    for _ in 0..3 {
+        sim.evaluate().unwrap();
+        let p = &sim.parts;
+        let mut expected = 0.0;
+        for i in 0..p.len() {
+            let r = (0..3)
+                .map(|d| (p.pos[d][i] - xs[d]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let phi = -m_sink / r;
+            assert!((p.gpot[i] - phi).abs() <= 1e-13 * phi.abs(), "particle {i}");
+            expected += p.mass[i] * phi;
+        }
+        let epot = lodestar::diagnostics::totals(p, &sim.params).epot;
+        assert!(
+            (epot - expected).abs() <= 1e-13 * expected.abs(),
+            "{epot} vs {expected}"
+        );
+    }
+}
