@@ -227,6 +227,20 @@ fn s3_sink_forms_in_a_collapsing_sphere_at_the_analytic_time() {
     assert!(dm < 1e-12);
 }
 
+/// S3 under individual block steps (tests.md S5): the sink forms at the analytic time as
+/// with the global step (1.0018 t_ff at 1000 particles) and mass is conserved.
+#[test]
+fn s3_with_block_steps_the_sink_forms_at_the_analytic_time() {
+    let s3 = sink_formation(1000, true).unwrap();
+    let (t_form, dm) = (s3.t_form, s3.mass_error);
+    println!(
+        "block steps: sink formed at t/t_ff = {t_form:.4}; mass error at 1.05 t_ff {dm:.2e}; {} updates",
+        s3.counters.particle_updates
+    );
+    assert!((0.99..=1.005).contains(&t_form), "t_form/t_ff = {t_form}");
+    assert!(dm < 1e-12);
+}
+
 /// Spec §9: a sink between two gas particles, (x_s − x_a)·(x_s − x_b) < 0, switches off
 /// their pressure force (and viscosity, MHD force, cleaning, resistivity). In a uniform
 /// lattice at rest every pressure force cancels; with a sink inside, the pairs across it are
