@@ -77,14 +77,15 @@ fn m3_alfven_wave_keeps_its_amplitude_and_speed() {
     assert!(errors[1].1 < errors[0].1, "L2 error falls with resolution");
 }
 
-/// M7: E_B + E_ψ never increases (the constrained scheme), and the divergence error the
-/// blob starts with is damped.
-#[test]
-fn m7_divergence_cleaning_never_gains_energy() {
+/// M7 at 50² with cleaning speed f_clean c_fast and damping σ: the largest relative step
+/// change of E_B + E_ψ, and ⟨h|∇·B|/|B|⟩ and its maximum at t = 0.1 over their t = 0 values.
+fn divb_blob_cleaning(f_clean: f64, sigma: f64) -> (f64, f64, f64) {
     let dir = tempfile::tempdir().unwrap();
     let made = mhd::divb_blob(50, Lattice::Cubic, 0.1, true, Formalism::AverageH).unwrap();
     let mut prm = made.1;
     prm.run.dt_log = 0.0;
+    let m = prm.mhd.as_mut().unwrap();
+    (m.f_clean, m.sigma_clean) = (f_clean, sigma);
     run(dir.path(), (made.0, prm));
     let (emag, epsi) = (column(dir.path(), "emag"), column(dir.path(), "epsi"));
     let e: Vec<f64> = emag.iter().zip(&epsi).map(|(a, b)| a + b).collect();
@@ -92,15 +93,38 @@ fn m7_divergence_cleaning_never_gains_energy() {
         .windows(2)
         .map(|w| (w[1] - w[0]) / w[0])
         .fold(f64::NEG_INFINITY, f64::max);
-    println!("largest relative step change of E_B + E_ψ: {worst:e}");
-    assert!(worst <= 1e-6, "E_B + E_ψ rose by {worst:e} in a step");
     let (mean, max) = (
         column(dir.path(), "divB_mean"),
         column(dir.path(), "divB_max"),
     );
     let (rm, rx) = (mean.last().unwrap() / mean[0], max.last().unwrap() / max[0]);
-    println!("divergence error at t = 0.1 / t = 0: mean {rm:.3}, max {rx:.3}");
-    assert!(rx < 0.5 && rm < 1.0, "cleaning does not damp ∇·B");
+    println!(
+        "f_clean {f_clean}, σ {sigma}: largest relative step change of E_B + E_ψ {worst:e}; divergence error at t = 0.1 / t = 0: mean {rm:.4}, max {rx:.3}"
+    );
+    (worst, rm, rx)
+}
+
+/// M7: E_B + E_ψ never increases (the constrained scheme), and the blob's divergence error
+/// decays as the continuum cleaning equations say. Their linear (telegraph) solution for
+/// this blob, `scripts/m7_linear_theory.py`, gives ⟨h|∇·B|/|B|⟩(0.1)/(0) = 0.727 at 50²
+/// with the paper's c_h = c_fast and σ = 0.8: so slow that tests.md's ≤ 0.1 cannot be met
+/// with them; with overcleaning (Tricco, Price & Bate 2016), c_h = 8 c_fast and σ = 0.2,
+/// it gives 0.013 and the target is met.
+#[test]
+fn m7_divergence_cleaning_never_gains_energy_and_decays_as_the_telegraph_equation() {
+    let (worst, rm, rx) = divb_blob_cleaning(1.0, 0.8);
+    assert!(worst <= 1e-6, "E_B + E_ψ rose by {worst:e} in a step");
+    assert!(
+        (rm - 0.727).abs() < 0.05,
+        "mean ratio {rm} (linear theory 0.727)"
+    );
+    assert!(rx < 0.5, "the maximum is not damped: {rx}");
+    let (worst, rm, _) = divb_blob_cleaning(8.0, 0.2);
+    assert!(worst <= 1e-6, "E_B + E_ψ rose by {worst:e} in a step");
+    assert!(
+        rm <= 0.1,
+        "overcleaned mean ratio {rm} (linear theory 0.013)"
+    );
 }
 
 /// M5 (reduced: 48 × 24 to t = 0.5): the TP13 switch keeps more of the loop's field than

@@ -358,32 +358,47 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
     );
     show(&r, from);
 
-    // M7 divergence cleaning, 100² particles
+    // M7 divergence cleaning, 100² particles: the paper's c_h = c_fast and σ = 0.8, whose
+    // continuum equations decay the blob's error only to 0.848 by t = 0.1
+    // (scripts/m7_linear_theory.py), and overcleaning (Tricco, Price & Bate 2016)
     let from = r.checks.len();
-    let dir = out.join("divb-blob");
-    let (p0, mut prm) = mhd::divb_blob(scale(100), Lattice::Cubic, 0.1, true, formalism)?;
-    prm.run.dt_log = 0.0;
-    fresh_run(&dir, (p0, prm))?;
-    let (emag, epsi) = (ev_column(&dir, "emag")?, ev_column(&dir, "epsi")?);
-    let e: Vec<f64> = emag.iter().zip(&epsi).map(|(a, b)| a + b).collect();
-    let rise = e
-        .windows(2)
-        .map(|w| (w[1] - w[0]) / w[0])
-        .fold(f64::NEG_INFINITY, f64::max);
-    r.add(
-        "M7 largest step rise of E_B + E_ψ (relative)",
-        rise,
-        "≤ 1e-6",
-        rise <= 1e-6,
-    );
-    let mean = ev_column(&dir, "divB_mean")?;
-    let ratio = mean.last().unwrap() / mean[0];
-    r.add(
-        "M7 ⟨h|∇·B|/|B|⟩(0.1) / ⟨…⟩(0)",
-        ratio,
-        "≤ 0.1",
-        ratio <= 0.1,
-    );
+    for (f_clean, sigma, name, expected) in [
+        (1.0, 0.8, "divb-blob", "≤ 0.1 (linear theory 0.848)"),
+        (
+            8.0,
+            0.2,
+            "divb-blob-overcleaned",
+            "≤ 0.1 (linear theory 0.028)",
+        ),
+    ] {
+        let dir = out.join(name);
+        let (p0, mut prm) = mhd::divb_blob(scale(100), Lattice::Cubic, 0.1, true, formalism)?;
+        prm.run.dt_log = 0.0;
+        let m = prm.mhd.as_mut().expect("an MHD setup");
+        (m.f_clean, m.sigma_clean) = (f_clean, sigma);
+        fresh_run(&dir, (p0, prm))?;
+        let (emag, epsi) = (ev_column(&dir, "emag")?, ev_column(&dir, "epsi")?);
+        let e: Vec<f64> = emag.iter().zip(&epsi).map(|(a, b)| a + b).collect();
+        let rise = e
+            .windows(2)
+            .map(|w| (w[1] - w[0]) / w[0])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let label = |what: &str| format!("M7 c_h = {f_clean} c_fast, σ {sigma}: {what}");
+        r.add(
+            label("largest step rise of E_B + E_ψ (relative)"),
+            rise,
+            "≤ 1e-6",
+            rise <= 1e-6,
+        );
+        let mean = ev_column(&dir, "divB_mean")?;
+        let ratio = mean.last().unwrap() / mean[0];
+        r.add(
+            label("⟨h|∇·B|/|B|⟩(0.1) / ⟨…⟩(0)"),
+            ratio,
+            expected,
+            ratio <= 0.1,
+        );
+    }
     show(&r, from);
     Ok(r)
 }
