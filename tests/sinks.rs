@@ -241,17 +241,14 @@ fn s3_with_block_steps_the_sink_forms_at_the_analytic_time() {
     assert!(dm < 1e-12);
 }
 
-/// Spec §9: a sink between two gas particles, (x_s − x_a)·(x_s − x_b) < 0, switches off
-/// their pressure force (and viscosity, MHD force, cleaning, resistivity). In a uniform
-/// lattice at rest every pressure force cancels; with a sink inside, the pairs across it are
-/// gone: the force on each particle equals the brute-force sum over the pairs the sink does
-/// not separate, momentum stays conserved, and particles near the sink are pushed toward it.
-#[test]
-fn a_sink_between_two_particles_switches_off_their_pressure_force() {
-    use lodestar::eos::pressure_sound_speed;
-    use lodestar::tree::wrap;
-    use lodestar_kernels::hydro::{hydro_pair, Dissipation, HydroAcc, HydroSide, PairKernel};
-    let nx = 10;
+/// A uniform adiabatic gas lattice at rest in the periodic unit box (nx³ particles, no
+/// self-gravity) with one sink of mass `m_sink` at `x_sink`, r_acc half the lattice spacing
+/// (returned with the box).
+fn lattice_with_sink(
+    nx: usize,
+    m_sink: f64,
+    x_sink: [f64; 3],
+) -> (Simulation, f64, lodestar::params::Domain) {
     let (dx, domain) = lodestar::setup::unit_box(nx).unwrap();
     let mut p = Particles::default();
     fill_lattice(
@@ -264,11 +261,28 @@ fn a_sink_between_two_particles_switches_off_their_pressure_force() {
         |_| ([0.0; 3], 1.0),
     );
     let params = lodestar::setup::adiabatic_params("lattice", 5.0 / 3.0, domain, 1.0, 1.0);
-    // a (nearly massless) sink at a lattice-cell corner near the centre, off every plane of particles
     p.sinks
-        .push(0, 1e-15, [0.0, 0.0, 0.0], [0.0; 3], 0.5 * dx, 0.0, 0.0);
+        .push(0, m_sink, x_sink, [0.0; 3], 0.5 * dx, 0.0, 0.0);
     p.alpha.fill(params.viscosity.alpha);
-    let mut sim = Simulation::new(p, params, IntegratorState::START);
+    (
+        Simulation::new(p, params, IntegratorState::START),
+        dx,
+        domain,
+    )
+}
+
+/// Spec §9: a sink between two gas particles, (x_s − x_a)·(x_s − x_b) < 0, switches off
+/// their pressure force (and viscosity, MHD force, cleaning, resistivity). In a uniform
+/// lattice at rest every pressure force cancels; with a sink inside, the pairs across it are
+/// gone: the force on each particle equals the brute-force sum over the pairs the sink does
+/// not separate, momentum stays conserved, and particles near the sink are pushed toward it.
+#[test]
+fn a_sink_between_two_particles_switches_off_their_pressure_force() {
+    use lodestar::eos::pressure_sound_speed;
+    use lodestar::tree::wrap;
+    use lodestar_kernels::hydro::{hydro_pair, Dissipation, HydroAcc, HydroSide, PairKernel};
+    // a (nearly massless) sink at a lattice-cell corner near the centre, off every plane of particles
+    let (mut sim, dx, domain) = lattice_with_sink(10, 1e-15, [0.0; 3]);
     sim.evaluate().unwrap();
     let p = &sim.parts;
     let size = domain.size();
@@ -428,24 +442,9 @@ fn s4_kepler_orbit_drifts_as_the_sphng_scheme() {
 /// sink's, and it must not pile up over repeated evaluations.
 #[test]
 fn without_self_gravity_the_potential_is_the_sinks_at_every_evaluation() {
-    let nx = 8;
-    let (dx, domain) = lodestar::setup::unit_box(nx).unwrap();
-    let mut p = Particles::default();
-    fill_lattice(
-        &mut p,
-        Lattice::Cubic,
-        domain.min,
-        domain.max,
-        dx,
-        dx.powi(3),
-        |_| ([0.0; 3], 1.0),
-    );
-    let params = lodestar::setup::adiabatic_params("lattice", 5.0 / 3.0, domain, 1.0, 1.0);
-    assert!(params.gravity.is_none());
     let (m_sink, xs) = (2.0, [0.013, -0.021, 0.007]);
-    p.sinks.push(0, m_sink, xs, [0.0; 3], 0.5 * dx, 0.0, 0.0);
-    p.alpha.fill(params.viscosity.alpha);
-    let mut sim = Simulation::new(p, params, IntegratorState::START);
+    let (mut sim, ..) = lattice_with_sink(8, m_sink, xs);
+    assert!(sim.params.gravity.is_none());
     for _ in 0..3 {
         sim.evaluate().unwrap();
         let p = &sim.parts;
