@@ -77,33 +77,6 @@ fn m3_alfven_wave_keeps_its_amplitude_and_speed() {
     assert!(errors[1].1 < errors[0].1, "L2 error falls with resolution");
 }
 
-/// M7 at 50² with cleaning speed f_clean c_fast and damping σ: the largest relative step
-/// change of E_B + E_ψ, and ⟨h|∇·B|/|B|⟩ and its maximum at t = 0.1 over their t = 0 values.
-fn divb_blob_cleaning(f_clean: f64, sigma: f64) -> (f64, f64, f64) {
-    let dir = tempfile::tempdir().unwrap();
-    let made = mhd::divb_blob(50, Lattice::Cubic, 0.1, true, Formalism::AverageH).unwrap();
-    let mut prm = made.1;
-    prm.run.dt_log = 0.0;
-    let m = prm.mhd.as_mut().unwrap();
-    (m.f_clean, m.sigma_clean) = (f_clean, sigma);
-    run(dir.path(), (made.0, prm));
-    let (emag, epsi) = (column(dir.path(), "emag"), column(dir.path(), "epsi"));
-    let e: Vec<f64> = emag.iter().zip(&epsi).map(|(a, b)| a + b).collect();
-    let worst = e
-        .windows(2)
-        .map(|w| (w[1] - w[0]) / w[0])
-        .fold(f64::NEG_INFINITY, f64::max);
-    let (mean, max) = (
-        column(dir.path(), "divB_mean"),
-        column(dir.path(), "divB_max"),
-    );
-    let (rm, rx) = (mean.last().unwrap() / mean[0], max.last().unwrap() / max[0]);
-    println!(
-        "f_clean {f_clean}, σ {sigma}: largest relative step change of E_B + E_ψ {worst:e}; divergence error at t = 0.1 / t = 0: mean {rm:.4}, max {rx:.3}"
-    );
-    (worst, rm, rx)
-}
-
 /// M7: E_B + E_ψ never increases (the constrained scheme), and the blob's divergence error
 /// decays as the continuum cleaning equations say. Their linear (telegraph) solution for
 /// this blob, `scripts/m7_linear_theory.py`, gives ⟨h|∇·B|/|B|⟩(0.1)/(0) = 0.727 at 50²
@@ -112,18 +85,34 @@ fn divb_blob_cleaning(f_clean: f64, sigma: f64) -> (f64, f64, f64) {
 /// it gives 0.013 and the target is met.
 #[test]
 fn m7_divergence_cleaning_never_gains_energy_and_decays_as_the_telegraph_equation() {
-    let (worst, rm, rx) = divb_blob_cleaning(1.0, 0.8);
-    assert!(worst <= 1e-6, "E_B + E_ψ rose by {worst:e} in a step");
+    let decay = |f_clean: f64, sigma: f64| {
+        let dir = tempfile::tempdir().unwrap();
+        let c =
+            validate::cleaning_decay(dir.path(), 50, f_clean, sigma, Formalism::AverageH).unwrap();
+        println!("c_h = {f_clean} c_fast, σ {sigma}: {c:?}");
+        assert!(
+            c.energy_rise <= 1e-6,
+            "E_B + E_ψ rose by {:e} in a step",
+            c.energy_rise
+        );
+        c
+    };
+    let c = decay(1.0, 0.8);
     assert!(
-        (rm - 0.727).abs() < 0.05,
-        "mean ratio {rm} (linear theory 0.727)"
+        (c.mean_ratio - 0.727).abs() < 0.05,
+        "mean ratio {} (linear theory 0.727)",
+        c.mean_ratio
     );
-    assert!(rx < 0.5, "the maximum is not damped: {rx}");
-    let (worst, rm, _) = divb_blob_cleaning(8.0, 0.2);
-    assert!(worst <= 1e-6, "E_B + E_ψ rose by {worst:e} in a step");
     assert!(
-        rm <= 0.1,
-        "overcleaned mean ratio {rm} (linear theory 0.013)"
+        c.max_ratio < 0.5,
+        "the maximum is not damped: {}",
+        c.max_ratio
+    );
+    let c = decay(8.0, 0.2);
+    assert!(
+        c.mean_ratio <= 0.1,
+        "overcleaned mean ratio {} (linear theory 0.013)",
+        c.mean_ratio
     );
 }
 

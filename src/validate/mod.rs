@@ -199,6 +199,44 @@ fn thickness(domain: &Domain) -> f64 {
     domain.size()[2]
 }
 
+/// What the M7 blob shows by t = 0.1 (tests.md M7).
+#[derive(Clone, Copy, Debug)]
+pub struct CleaningDecay {
+    /// largest relative step change of E_B + E_ψ (the constrained scheme never gains)
+    pub energy_rise: f64,
+    /// ⟨h|∇·B|/|B|⟩ at t = 0.1 over its t = 0 value
+    pub mean_ratio: f64,
+    /// the same for the maximum
+    pub max_ratio: f64,
+}
+
+/// Runs the moving M7 blob on `nx`² particles to t = 0.1 in `dir`, with cleaning speed
+/// f_clean c_fast and damping σ.
+pub fn cleaning_decay(
+    dir: &Path,
+    nx: usize,
+    f_clean: f64,
+    sigma: f64,
+    formalism: Formalism,
+) -> Result<CleaningDecay> {
+    let (p0, mut prm) = mhd::divb_blob(nx, Lattice::Cubic, 0.1, true, formalism)?;
+    prm.run.dt_log = 0.0;
+    let m = prm.mhd.as_mut().expect("an MHD setup");
+    (m.f_clean, m.sigma_clean) = (f_clean, sigma);
+    fresh_run(dir, (p0, prm))?;
+    let (emag, epsi) = (ev_column(dir, "emag")?, ev_column(dir, "epsi")?);
+    let e: Vec<f64> = emag.iter().zip(&epsi).map(|(a, b)| a + b).collect();
+    let ratio = |v: Vec<f64>| v.last().copied().unwrap_or(f64::NAN) / v[0];
+    Ok(CleaningDecay {
+        energy_rise: e
+            .windows(2)
+            .map(|w| (w[1] - w[0]) / w[0])
+            .fold(f64::NEG_INFINITY, f64::max),
+        mean_ratio: ratio(ev_column(dir, "divB_mean")?),
+        max_ratio: ratio(ev_column(dir, "divB_max")?),
+    })
+}
+
 fn fresh_run(dir: &Path, made: (Particles, RunParams)) -> Result<Particles> {
     if dir.exists() {
         std::fs::remove_dir_all(dir).map_err(|e| crate::error::Error::io(dir, e))?;
@@ -371,32 +409,19 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
             "≤ 0.1 (linear theory 0.028)",
         ),
     ] {
-        let dir = out.join(name);
-        let (p0, mut prm) = mhd::divb_blob(scale(100), Lattice::Cubic, 0.1, true, formalism)?;
-        prm.run.dt_log = 0.0;
-        let m = prm.mhd.as_mut().expect("an MHD setup");
-        (m.f_clean, m.sigma_clean) = (f_clean, sigma);
-        fresh_run(&dir, (p0, prm))?;
-        let (emag, epsi) = (ev_column(&dir, "emag")?, ev_column(&dir, "epsi")?);
-        let e: Vec<f64> = emag.iter().zip(&epsi).map(|(a, b)| a + b).collect();
-        let rise = e
-            .windows(2)
-            .map(|w| (w[1] - w[0]) / w[0])
-            .fold(f64::NEG_INFINITY, f64::max);
+        let c = cleaning_decay(&out.join(name), scale(100), f_clean, sigma, formalism)?;
         let label = |what: &str| format!("M7 c_h = {f_clean} c_fast, σ {sigma}: {what}");
         r.add(
             label("largest step rise of E_B + E_ψ (relative)"),
-            rise,
+            c.energy_rise,
             "≤ 1e-6",
-            rise <= 1e-6,
+            c.energy_rise <= 1e-6,
         );
-        let mean = ev_column(&dir, "divB_mean")?;
-        let ratio = mean.last().unwrap() / mean[0];
         r.add(
             label("⟨h|∇·B|/|B|⟩(0.1) / ⟨…⟩(0)"),
-            ratio,
+            c.mean_ratio,
             expected,
-            ratio <= 0.1,
+            c.mean_ratio <= 0.1,
         );
     }
     show(&r, from);
