@@ -226,7 +226,8 @@ pub fn cleaning_decay(
     fresh_run(dir, (p0, prm))?;
     let (emag, epsi) = (ev_column(dir, "emag")?, ev_column(dir, "epsi")?);
     let e: Vec<f64> = emag.iter().zip(&epsi).map(|(a, b)| a + b).collect();
-    let ratio = |v: Vec<f64>| v.last().copied().unwrap_or(f64::NAN) / v[0];
+    // the log has its t = 0 row and its last one (fresh_run writes both)
+    let ratio = |v: Vec<f64>| v[v.len() - 1] / v[0];
     Ok(CleaningDecay {
         energy_rise: e
             .windows(2)
