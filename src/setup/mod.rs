@@ -78,6 +78,10 @@ pub enum Lattice {
     Cubic,
     /// hexagonal close packed (ABAB layers of triangular rows), nearest neighbours at Δx
     Closepacked,
+    /// body-centred cubic, cube axes along x, y, z, nearest neighbours at Δx (cube side
+    /// 2Δx/√3): the one of these that SPH pressure holds stable at η = 1.2; simple cubic and
+    /// close packing have lattice modes that grow (README, M3)
+    Bcc,
 }
 
 impl Lattice {
@@ -86,13 +90,29 @@ impl Lattice {
         match self {
             Lattice::Cubic => (1.0, 1.0),
             Lattice::Closepacked => (0.75f64.sqrt(), (2.0f64 / 3.0).sqrt()),
+            Lattice::Bcc => (2.0 / 3f64.sqrt(), 1.0 / 3f64.sqrt()),
+        }
+    }
+
+    /// Spacing of the sites along a row (x) in units of Δx.
+    pub fn along_row(self) -> f64 {
+        match self {
+            Lattice::Cubic | Lattice::Closepacked => 1.0,
+            Lattice::Bcc => 2.0 / 3f64.sqrt(),
         }
     }
 
     /// Volume per particle in units of Δx³.
     pub fn cell_volume(self) -> f64 {
         let (r, l) = self.row_layer();
-        r * l
+        self.along_row() * r * l
+    }
+
+    /// The even number of rows (`spacing` = the row or layer spacing in units of Δx) nearest
+    /// to `n` mean particle spacings: a slab `n` particles thick on any lattice.
+    pub fn rows_for(self, n: usize, spacing: f64) -> usize {
+        let rows = n as f64 * self.cell_volume().cbrt() / spacing;
+        ((rows / 2.0).round() as usize).max(1) * 2
     }
 }
 
@@ -110,13 +130,14 @@ pub fn fill_lattice(
     state: impl Fn([f64; 3]) -> ([f64; 3], f64),
 ) {
     let (row, layer) = kind.row_layer();
-    let nominal = [dx, row * dx, layer * dx];
+    let nominal = [kind.along_row() * dx, row * dx, layer * dx];
     let len: [f64; 3] = std::array::from_fn(|d| hi[d] - lo[d]);
     // whole (and, close packed, even) numbers of rows and layers, stretched to fit exactly
     let n: [usize; 3] = std::array::from_fn(|d| {
         let n = (len[d] / nominal[d]).round().max(1.0) as usize;
         match kind {
             Lattice::Closepacked if d > 0 => n.div_ceil(2) * 2,
+            Lattice::Bcc if d == 2 => n.div_ceil(2) * 2,
             _ => n,
         }
     });
@@ -130,6 +151,11 @@ pub fn fill_lattice(
                         0.25 + 0.5 * (j % 2) as f64 + 0.5 * (k % 2) as f64,
                         0.25 + (k % 2) as f64 / 3.0,
                     ),
+                    // square layers of side 2Δx/√3, every other one shifted to the centres
+                    Lattice::Bcc => {
+                        let shift = 0.25 + 0.5 * (k % 2) as f64;
+                        (shift, shift)
+                    }
                 };
                 let local = [
                     (i as f64 + ox) * step[0],
