@@ -257,8 +257,8 @@ enum Problem {
     /// Ryu & Jones 2a, seven discontinuities (tests.md M2; default --nx 256, t 0.2)
     #[command(name = "ryu-jones-2a")]
     RyuJones2a(MhdArgs),
-    /// Circularly polarised Alfvén wave along x (tests.md M3; default --nx 32 per
-    /// wavelength, t 1 = one period)
+    /// Circularly polarised Alfvén wave along x (tests.md M3; default --nx 32 sites per
+    /// wavelength along each row, body-centred cubic, t 1 = one period)
     Alfven(MhdArgs),
     /// Orszag–Tang vortex, thin slab (tests.md M4; default --nx 128, t 1)
     OrszagTang(MhdArgs),
@@ -409,9 +409,9 @@ struct MhdArgs {
     /// end time (default: the standard one of the test)
     #[arg(long)]
     t_end: Option<f64>,
-    /// particle arrangement (default: cubic for alfven, current-loop, divb-blob, where it is
-    /// in exact equilibrium, and for orszag-tang, where close packing pairs particles; close
-    /// packed for the shock tubes and the rotor)
+    /// particle arrangement (default: body-centred cubic for alfven, the lattice SPH pressure
+    /// holds stable; cubic for current-loop, divb-blob, and orszag-tang, where close packing
+    /// pairs particles; close packed for the shock tubes and the rotor)
     #[arg(long, value_enum)]
     lattice: Option<setup::Lattice>,
     /// MHD formalism of the anisotropic force and induction equations
@@ -487,6 +487,7 @@ fn mhd_setup(
 
 const CP: setup::Lattice = setup::Lattice::Closepacked;
 const CUBIC: setup::Lattice = setup::Lattice::Cubic;
+const BCC: setup::Lattice = setup::Lattice::Bcc;
 
 fn parse_count(s: &str) -> std::result::Result<usize, String> {
     let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
@@ -633,7 +634,7 @@ fn execute(cli: Cli) -> Result<()> {
                 })?,
                 Problem::Briowu(a) => mhd_setup(a, 256, 0.1, CP, mhd::briowu)?,
                 Problem::RyuJones2a(a) => mhd_setup(a, 256, 0.2, CP, mhd::ryu_jones_2a)?,
-                Problem::Alfven(a) => mhd_setup(a, 32, 1.0, CUBIC, mhd::alfven)?,
+                Problem::Alfven(a) => mhd_setup(a, 32, 1.0, BCC, mhd::alfven)?,
                 Problem::OrszagTang(a) => mhd_setup(a, 128, 1.0, CUBIC, mhd::orszag_tang)?,
                 Problem::CurrentLoop(a) => mhd_setup(a, 128, 2.0, CUBIC, mhd::current_loop)?,
                 Problem::Rotor(a) => mhd_setup(a, 128, 0.15, CP, mhd::rotor)?,

@@ -276,3 +276,34 @@ fn u7_viscosity_matches_its_continuum_limit() {
     assert!(e_u < 1.4e-2, "viscous heating {e_u}");
     assert!(a_perp < 1e-12 * scale_a, "transverse force {a_perp}");
 }
+
+/// The bcc lattice (the M3 default): every site is equivalent, so h, ρ and Ω are the same
+/// everywhere, and they equal an independent lattice sum (`scripts/lattice_stiffness.py`:
+/// ρ_SPH = 0.99517 of the mean density, Ω = 1.0237, 58 neighbours within 2h).
+#[test]
+fn u2_bcc_lattice_density_is_uniform_and_matches_its_lattice_sum() {
+    use lodestar::params::Formalism;
+    use lodestar::setup::{mhd, Lattice};
+    let (p, params) = mhd::alfven(16, Lattice::Bcc, 1.0, Formalism::Standard).unwrap();
+    let mut sim = lodestar::simulation::Simulation::new(
+        p,
+        params,
+        lodestar::snapshot::IntegratorState::START,
+    );
+    sim.evaluate().unwrap();
+    let (rho, omega) = (&sim.parts.rho, &sim.parts.omega);
+    for i in 0..rho.len() {
+        assert!(
+            (rho[i] / rho[0] - 1.0).abs() < 1e-12,
+            "ρ {} vs {}",
+            rho[i],
+            rho[0]
+        );
+        assert!((omega[i] - omega[0]).abs() < 1e-12);
+    }
+    // the density tolerance (1e-4 in h) bounds how well ρ and Ω match the exact sum
+    assert!((rho[0] - 0.99517).abs() < 3e-4, "ρ = {}", rho[0]);
+    assert!((omega[0] - 1.0237).abs() < 5e-3, "Ω = {}", omega[0]);
+    assert_eq!(sim.density_stats.neighbours_min, 59);
+    assert_eq!(sim.density_stats.neighbours_max, 59);
+}

@@ -58,23 +58,52 @@ fn m1_brio_wu_plateaus() {
     assert!(divb_max < 0.1, "max h|∇·B|/|B| = {divb_max}");
 }
 
+/// M3 on the bcc lattice (the one SPH pressure holds stable): the amplitude loss falls at
+/// second order, the lattice stays unperturbed, and the phase goes to the offset the
+/// lattice's stiffness under P + B²/2 predicts (`scripts/lattice_stiffness.py`); on the
+/// simple cubic lattice a plane zig-zag grows at 0.41/h from round-off and is visible by
+/// t = 1 at nx = 64.
 #[test]
-fn m3_alfven_wave_keeps_its_amplitude_and_speed() {
-    let mut errors = Vec::new();
-    for nx in [16, 32] {
+fn m3_alfven_wave_keeps_its_amplitude_and_travels_at_the_lattice_speed() {
+    let formalism = Formalism::AverageH;
+    let mut fits = Vec::new();
+    for nx in [16, 32, 64] {
         let dir = tempfile::tempdir().unwrap();
         let p = run(
             dir.path(),
-            mhd::alfven(nx, Lattice::Cubic, 1.0, Formalism::AverageH).unwrap(),
+            mhd::alfven(nx, Lattice::Bcc, 1.0, formalism).unwrap(),
         );
         let w = validate::alfven_fit(&p);
-        println!("nx {nx}: {w:?}");
-        // after one period the wave is back where it started, travelling at v_A
-        assert!(w.phase.abs() < 0.06, "phase {} periods", w.phase);
-        errors.push((w.amplitude, w.l2));
+        let (lo, hi) = p
+            .rho
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), &r| (lo.min(r), hi.max(r)));
+        println!("nx {nx}: {w:?}, ρ {lo}–{hi}");
+        assert!(
+            (hi - lo) / lo < 1e-3,
+            "nx {nx}: the lattice broke up: ρ {lo}–{hi}"
+        );
+        fits.push(w);
     }
-    assert!(errors[1].0 > 0.97, "amplitude at nx = 32: {}", errors[1].0);
-    assert!(errors[1].1 < errors[0].1, "L2 error falls with resolution");
+    let loss = |k: usize| 1.0 - fits[k].amplitude;
+    let order = (loss(0) / loss(1)).log2();
+    assert!(
+        order >= 1.5,
+        "amplitude loss {} → {}: order {order}",
+        loss(0),
+        loss(1)
+    );
+    assert!(
+        fits[1].amplitude > 0.98,
+        "amplitude at nx = 32: {}",
+        fits[1].amplitude
+    );
+    let offset = validate::alfven_lattice_phase(formalism);
+    assert!(
+        (fits[2].phase - offset).abs() < 0.01,
+        "phase at nx = 64: {} periods, lattice offset {offset}",
+        fits[2].phase
+    );
 }
 
 /// M7: E_B + E_ψ never increases (the constrained scheme), and the blob's divergence error

@@ -123,9 +123,10 @@ fn slab(
     if nx < 8 {
         return Err(Error::param("--nx", format!("need at least 8, got {nx}")));
     }
-    let dx = (x.1 - x.0) / nx as f64;
+    // `nx` sites along each row in x (Δx apart, or 2Δx/√3 on the bcc lattice)
+    let dx = (x.1 - x.0) / (nx as f64 * lattice.along_row());
     let (_, layer) = lattice.row_layer();
-    let wz = layers as f64 * layer * dx;
+    let wz = lattice.rows_for(layers, layer) as f64 * layer * dx;
     Ok((
         dx,
         Domain {
@@ -167,18 +168,20 @@ fn fill_slab(
 
 /// Circularly polarised Alfvén wave along x (tests.md M3; Tóth 2000): ρ = 1, P = 0.1,
 /// γ = 5/3, B_x = 1, v_⊥ = B_⊥ = 0.1 (sin 2πx, cos 2πx), wavelength 1, period 1. `nx`
-/// particles per wavelength; the wave travels in −x.
+/// sites per wavelength along each row (2nx planes on the bcc lattice); the wave travels
+/// in −x.
 pub fn alfven(
     nx: usize,
     lattice: Lattice,
     t_end: f64,
     formalism: Formalism,
 ) -> Result<(Particles, RunParams)> {
+    // thin in y as well: 6 particles
     let (dx, mut domain) = slab(nx, lattice, 6, (0.0, 1.0), (0.0, 1.0))?;
-    // thin in y as well: 6 rows
     let (row, _) = lattice.row_layer();
-    domain.min[1] = -3.0 * row * dx;
-    domain.max[1] = 3.0 * row * dx;
+    let rows = lattice.rows_for(6, row);
+    domain.min[1] = -0.5 * rows as f64 * row * dx;
+    domain.max[1] = 0.5 * rows as f64 * row * dx;
     let gamma = 5.0 / 3.0;
     let u = 0.1 / ((gamma - 1.0) * 1.0);
     let p = fill_slab(lattice, &domain, dx, 1.0, |x| {

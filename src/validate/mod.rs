@@ -174,6 +174,18 @@ pub struct WaveFit {
     pub l2: f64,
 }
 
+/// The M3 wave's phase offset after one period from the stiffness of the bcc lattice under
+/// the total pressure P + B²/2 (`scripts/lattice_stiffness.py`): the SPH sum-form pressure
+/// force resists the shear of the lattice planes the wave drives, adding P_tot C/ρ to v_A²
+/// with a lattice constant C that does not fall with resolution at fixed η. Average-h adds
+/// Ω² (its tension and induction terms carry no 1/Ω).
+pub fn alfven_lattice_phase(formalism: Formalism) -> f64 {
+    match formalism {
+        Formalism::Standard => 0.0238,
+        Formalism::AverageH => 0.0471,
+    }
+}
+
 pub fn alfven_fit(p: &Particles) -> WaveFit {
     let tau = 2.0 * std::f64::consts::PI;
     let n = p.len() as f64;
@@ -282,13 +294,14 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
     );
     show(&r, from);
 
-    // M3 Alfvén wave: L2(B⊥) after one period at nx = 16, 32, 64
+    // M3 Alfvén wave after one period at nx = 16 … 128 on the bcc lattice
     let from = r.checks.len();
-    let mut l2 = Vec::new();
-    for nx in [16, 32, 64] {
+    let offset = alfven_lattice_phase(formalism);
+    let mut fits = Vec::new();
+    for nx in [16, 32, 64, 128] {
         let p = fresh_run(
             &out.join(format!("alfven{nx}")),
-            mhd::alfven(nx, Lattice::Cubic, 1.0, formalism)?,
+            mhd::alfven(nx, Lattice::Bcc, 1.0, formalism)?,
         )?;
         let w = alfven_fit(&p);
         r.add(format!("M3 nx {nx}: L2(B⊥)"), w.l2, "falls with nx", true);
@@ -301,18 +314,21 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
         r.add(
             format!("M3 nx {nx}: phase error [periods]"),
             w.phase,
-            "→ 0",
+            format!("→ {offset:+.4} (lattice stiffness)"),
             true,
         );
-        l2.push(w.l2);
+        fits.push(w);
     }
-    for (k, (a, b)) in [(16, 32), (32, 64)].iter().enumerate() {
-        let order = (l2[k] / l2[k + 1]).log2();
+    for (k, (a, b)) in [(16, 32), (32, 64), (64, 128)].iter().enumerate() {
+        let order = |e: &dyn Fn(&WaveFit) -> f64| (e(&fits[k]) / e(&fits[k + 1])).log2();
+        let l2 = order(&|w| w.l2);
+        r.add(format!("M3 L2 order {a}→{b}"), l2, "≥ 1.5", l2 >= 1.5);
+        let loss = order(&|w| (1.0 - w.amplitude).abs());
         r.add(
-            format!("M3 convergence order {a}→{b}"),
-            order,
-            "≥ 1.5",
-            order >= 1.5,
+            format!("M3 amplitude-loss order {a}→{b}"),
+            loss,
+            "(second-order dissipation)",
+            true,
         );
     }
     show(&r, from);
