@@ -16,10 +16,13 @@ lattice at fixed η = h / (m/ρ)^(1/3). Two consequences, both measured in Lodes
 2. Transverse waves along x feel an extra restoring force; for k → 0 it adds P_tot C / ρ to
    v_A², C = Σ (m/ρ) ∂²W/∂y² x², a resolution-independent wave-speed error.
 
-Prints both for the simple cubic, face-centred and body-centred cubic lattices at η = 1.2 (the
-cubic spline, the SPH density solved on the lattice), and the M3 wave's predicted phase
+Prints both for the simple cubic, fcc, hcp and bcc lattices at η = 1.2 (the cubic spline,
+the SPH density solved on the lattice; T in Bloch form, one 3×3 block per pair of
+sublattices), and the M3 wave's predicted phase
 offset per period: (ω/ω0)² = f/ρ + P_tot C/(Ω ρ) with f = 1 (standard formalism) or Ω²
-(average-h, whose tension and induction carry no 1/Ω). Needs numpy.
+(average-h, whose tension and induction carry no 1/Ω). The pressure's response to
+compression, which stiffens longitudinal modes, is left out: a negative mode with a
+longitudinal part may be stabilised by it; a transverse one is not. Needs numpy.
 """
 import numpy as np
 
@@ -36,60 +39,89 @@ def w_and_derivatives(r, h):
     return s * w, s * d1, s * d2
 
 
-def lattice(kind, n=6):
-    """Sites within n cells of the origin (cube side 1) and the volume per site."""
-    g = np.arange(-n, n + 1)
-    x, y, z = (a.ravel() * 1.0 for a in np.meshgrid(g, g, g, indexing="ij"))
+def lattice(kind):
+    """Primitive vectors (rows), basis and volume per site; nearest neighbours at 1 except
+    the cubic lattices, whose cube side is 1."""
+    if kind == "hcp":
+        c = np.sqrt(8 / 3)
+        vectors = np.array([[1, 0, 0], [0.5, np.sqrt(3) / 2, 0], [0, 0, c]])
+        return vectors, [np.zeros(3), np.array([0.5, 0.5 / np.sqrt(3), c / 2])]
     basis = {
         "cubic": [(0, 0, 0)],
         "bcc": [(0, 0, 0), (0.5, 0.5, 0.5)],
         "fcc": [(0, 0, 0), (0.5, 0.5, 0), (0.5, 0, 0.5), (0, 0.5, 0.5)],
     }[kind]
-    sites = np.concatenate([np.stack([x + b[0], y + b[1], z + b[2]], 1) for b in basis])
-    return sites, 1.0 / len(basis)
+    return np.eye(3), [np.array(b, float) for b in basis]
 
 
-def analyse(kind):
-    sites, volume = lattice(kind)
-    r = np.linalg.norm(sites, axis=1)
+def kernel_hessian(sep, h):
+    """∂_i ∂_j W for each separation (zero at the origin)."""
+    r = np.linalg.norm(sep, axis=1)
+    _, d1, d2 = w_and_derivatives(r, h)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = np.where(r[:, None] > 0, sep / r[:, None], 0)
+        d1_over_r = np.where(r > 0, d1 / r, 0)
+    hess = (d2 - d1_over_r)[:, None, None] * n[:, :, None] * n[:, None, :]
+    hess += d1_over_r[:, None, None] * np.eye(3)[None]
+    hess[r == 0] = 0
+    return hess
+
+
+def analyse(kind, n=5):
+    vectors, basis = lattice(kind)
+    g = np.arange(-n, n + 1)
+    cells = np.stack([a.ravel() for a in np.meshgrid(g, g, g, indexing="ij")], 1) @ vectors
+    volume = abs(np.linalg.det(vectors)) / len(basis)
+    # separations from site s to every site of sublattice t
+    seps = {(s, t): cells + basis[t] - basis[s] for s in range(len(basis)) for t in range(len(basis))}
+    r0 = np.concatenate([np.linalg.norm(seps[(0, t)], axis=1) for t in range(len(basis))])
     m_over_rho = volume
     for _ in range(60):  # h = η (m/ρ)^(1/3) with ρ the SPH sum (m = 1)
         h = ETA * m_over_rho ** (1 / 3)
-        m_over_rho = 1.0 / np.sum(w_and_derivatives(r, h)[0])
+        m_over_rho = 1.0 / np.sum(w_and_derivatives(r0, h)[0])
     rho_sph = volume / m_over_rho  # SPH density over the mean density
-    w, d1, d2 = w_and_derivatives(r, h)
+    w, d1, _ = w_and_derivatives(r0, h)
     # Ω = 1 + (h/3ρ) Σ m ∂W/∂h, ∂W/∂h = -(3W + r W')/h
-    omega = 1 - m_over_rho / 3 * np.sum(3 * w + r * d1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        n = np.where(r[:, None] > 0, sites / r[:, None], 0)
-        d1_over_r = np.where(r > 0, d1 / r, 0)
-    hessian = (d2 - d1_over_r)[:, None, None] * n[:, :, None] * n[:, None, :]
-    hessian += d1_over_r[:, None, None] * np.eye(3)[None]
-    hessian[r == 0] = 0
-    hessian *= m_over_rho
-    c_stiff = np.sum(hessian[:, 1, 1] * sites[:, 0] ** 2)
-    worst, at = np.inf, None
-    ks = np.linspace(-2 * np.pi, 2 * np.pi, 25)
-    for kx in ks:
-        for ky in ks:
-            for kz in ks:
-                k = np.array([kx, ky, kz])
-                t = np.einsum("b,bij->ij", 1 - np.cos(sites @ k), hessian)
-                lam = np.linalg.eigvalsh(t)[0]
-                if lam < worst:
-                    worst, at = lam, k
+    omega = 1 - m_over_rho / 3 * np.sum(3 * w + r0 * d1)
+    hess = {key: m_over_rho * kernel_hessian(sep, h) for key, sep in seps.items()}
+    # T(k) = Σ_b (m/ρ) H(r_ab) (ξ_a − ξ_b) in Bloch form: one 3×3 block per pair of sublattices
+    nb = len(basis)
+
+    def stiffness(k):
+        t = np.zeros((3 * nb, 3 * nb), complex)
+        for (s, u), hs in hess.items():
+            t[3 * s : 3 * s + 3, 3 * s : 3 * s + 3] += hs.sum(0)
+            phase = np.exp(1j * (seps[(s, u)] @ k))
+            t[3 * s : 3 * s + 3, 3 * u : 3 * u + 3] -= np.einsum("b,bij->ij", phase, hs)
+        return t
+
+    # transverse long-wave stiffness along x: C = Σ (m/ρ) ∂²W/∂y² x² (all sublattices)
+    c_stiff = sum(np.sum(hess[(0, t)][:, 1, 1] * seps[(0, t)][:, 0] ** 2) for t in range(nb))
+    reciprocal = 2 * np.pi * np.linalg.inv(vectors).T
+    worst, at, longitudinal = np.inf, None, 0.0
+    fractions = np.linspace(0, 1, 13)
+    for f1 in fractions:
+        for f2 in fractions:
+            for f3 in fractions:
+                k = np.array([f1, f2, f3]) @ reciprocal
+                lam, vec = np.linalg.eigh(stiffness(k))
+                if lam[0] < worst:
+                    worst, at = lam[0], k
+                    khat = k / max(np.linalg.norm(k), 1e-300)
+                    v = vec[:, 0].reshape(nb, 3)
+                    longitudinal = np.sum(np.abs(v @ khat) ** 2) / np.sum(np.abs(v) ** 2)
     stiff = P_TOT * c_stiff / (omega * rho_sph)
     std = np.sqrt(1 / rho_sph + stiff) - 1
     avg = np.sqrt(omega**2 / rho_sph + stiff) - 1
     growth = np.sqrt(2 * P_TOT * max(-worst, 0)) * h  # in units of 1/h (ρ = 1)
+    verdict = "stable" if worst > -1e-9 else f"grows at {growth:.2f}/h"
     print(
         f"{kind:5s} η {ETA}: ρ_SPH/ρ {rho_sph:.5f}  Ω {omega:.4f}  C {c_stiff:+.4f}  "
-        f"min eig T h² {worst * h * h:+.4f} at k = {np.round(at / np.pi, 2)} π"
-        f" ({'stable' if worst > -1e-9 else f'grows at {growth:.2f}/h'})  "
-        f"M3 phase offset per period: standard {std:+.4f}, average-h {avg:+.4f}"
+        f"min eig T h² {worst * h * h:+.4f} ({verdict}, longitudinal part {longitudinal:.2f})"
+        f"  M3 phase offset per period: standard {std:+.4f}, average-h {avg:+.4f}"
     )
 
 
 if __name__ == "__main__":
-    for kind in ["cubic", "fcc", "bcc"]:
+    for kind in ["cubic", "fcc", "hcp", "bcc"]:
         analyse(kind)

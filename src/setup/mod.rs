@@ -79,8 +79,8 @@ pub enum Lattice {
     /// hexagonal close packed (ABAB layers of triangular rows), nearest neighbours at Δx
     Closepacked,
     /// body-centred cubic, cube axes along x, y, z, nearest neighbours at Δx (cube side
-    /// 2Δx/√3): the one of these that SPH pressure holds stable at η = 1.2; simple cubic and
-    /// close packing have lattice modes that grow (README, M3)
+    /// 2Δx/√3): SPH pressure holds it stable at η = 1.2, where the simple cubic (and fcc)
+    /// lattice has modes that grow (README, M3)
     Bcc,
 }
 
