@@ -232,7 +232,7 @@ enum Problem {
         t_end: f64,
         #[arg(long, default_value_t = 0.05)]
         dt_out: f64,
-        /// overwrite an existing run in --out
+        /// replace an existing run in --out (its snapshots and logs are removed)
         #[arg(long)]
         force: bool,
     },
@@ -417,7 +417,7 @@ struct MhdArgs {
     /// MHD formalism of the anisotropic force and induction equations
     #[arg(long, default_value = "average-h", value_parser = clap::value_parser!(Formalism))]
     formalism: Formalism,
-    /// overwrite an existing run in --out
+    /// replace an existing run in --out (its snapshots and logs are removed)
     #[arg(long)]
     force: bool,
 }
@@ -435,7 +435,7 @@ struct GravityArgs {
     /// snapshot interval (default: t_end/10; /30 evrard, /13 boss-bodenheimer, /20 cylinder)
     #[arg(long)]
     dt_out: Option<f64>,
-    /// overwrite an existing run in --out
+    /// replace an existing run in --out (its snapshots and logs are removed)
     #[arg(long)]
     force: bool,
     /// timesteps: individual block steps (each particle in its own power-of-two bin of

@@ -334,6 +334,11 @@ impl Simulation {
 /// The smallest step a run may take, as a fraction of max(t_end, t).
 const MIN_STEP_FRACTION: f64 = 1e-12;
 
+/// The logs a run writes beside its snapshots (interface.md).
+pub const EVOLUTION_LOG: &str = "evolution.ev";
+pub const SINK_LOG: &str = "sinks.ev";
+pub const ACCRETION_LOG: &str = "accretion.ev";
+
 /// What most likely forces the step down: the closest pair of sinks, if any.
 pub(crate) fn stall_hint(p: &Particles) -> String {
     let sk = &p.sinks;
@@ -433,9 +438,9 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
             EvLog::create(&path, columns)
         }
     };
-    let mut log = open_log("evolution.ev", &COLUMNS)?;
-    let mut sink_log = open_log("sinks.ev", &SINK_COLUMNS)?;
-    let mut accretion_log = open_log("accretion.ev", &ACCRETION_COLUMNS)?;
+    let mut log = open_log(EVOLUTION_LOG, &COLUMNS)?;
+    let mut sink_log = open_log(SINK_LOG, &SINK_COLUMNS)?;
+    let mut accretion_log = open_log(ACCRETION_LOG, &ACCRETION_COLUMNS)?;
     if snap.parts.mhd != params.mhd.is_some() {
         let has = |b: bool| if b { "has" } else { "has no" };
         return Err(Error::Usage(format!(

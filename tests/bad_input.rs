@@ -143,6 +143,31 @@ fn existing_runs_are_never_overwritten() {
     .unwrap();
     let toml = dir.path().join("run.toml");
     fails_with(&lodestar(&["run", toml.to_str().unwrap()]), &["--resume"]);
+    // `setup --force` replaces the whole run: the old snapshots and logs go, and the fresh
+    // one runs
+    std::fs::write(dir.path().join("evolution.ev"), "# an old log\n").unwrap();
+    let out = lodestar(
+        &[
+            "setup", "sod", "--nx", "32", "--ny", "12", "--t-end", "0.002",
+        ]
+        .iter()
+        .chain(&["--out", d, "--force"])
+        .copied()
+        .collect::<Vec<_>>(),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!dir.path().join("snap_00001.h5").exists());
+    assert!(!dir.path().join("evolution.ev").exists());
+    let out = lodestar(&["run", toml.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]

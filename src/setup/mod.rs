@@ -8,7 +8,7 @@ use crate::params::{
     RunSection, Viscosity,
 };
 use crate::particles::Particles;
-use crate::simulation::Simulation;
+use crate::simulation::{Simulation, ACCRETION_LOG, EVOLUTION_LOG, SINK_LOG};
 use crate::snapshot::{self, snapshot_path, IntegratorState};
 use crate::units::Units;
 use lodestar_kernels::cubic;
@@ -381,6 +381,24 @@ pub fn write_setup(dir: &Path, mut parts: Particles, params: RunParams, force: b
         sim.init_field()?;
     }
     sim.evaluate()?;
+    if force {
+        clear_run(dir)?;
+    }
     snapshot::write(&snapshot_path(dir, 0), &sim.parts, &sim.state, &sim.params)?;
     snapshot::write_atomic(&toml_path, sim.params.to_toml().as_bytes())
+}
+
+/// Removes what an earlier run left in `dir` (its snapshots after the first and its logs),
+/// so that a forced setup starts a fresh run: `run` would otherwise refuse the directory,
+/// and `run --resume` would continue the old run.
+fn clear_run(dir: &Path) -> Result<()> {
+    let stale = snapshot::list_snapshots(dir)?
+        .into_iter()
+        .filter(|(i, _)| *i > 0)
+        .map(|(_, path)| path);
+    let logs = [EVOLUTION_LOG, SINK_LOG, ACCRETION_LOG].map(|name| dir.join(name));
+    for path in stale.chain(logs.into_iter().filter(|p| p.exists())) {
+        std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+    }
+    Ok(())
 }
