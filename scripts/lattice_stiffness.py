@@ -23,10 +23,13 @@ offset per period: (ω/ω0)² = f/ρ + P_tot C/(Ω ρ) with f = 1 (standard form
 (average-h, whose tension and induction carry no 1/Ω). The pressure's response to
 compression, which stiffens longitudinal modes, is left out: a negative mode with a
 longitudinal part may be stabilised by it; a transverse one is not. Needs numpy.
+Usage: lattice_stiffness.py [η, default 1.2]
 """
+import sys
+
 import numpy as np
 
-ETA = 1.2
+ETA = float(sys.argv[1]) if len(sys.argv) > 1 else 1.2  # h / (m/ρ)^(1/3)
 P_TOT = 0.1 + 0.5 * 1.01  # M3: P = 0.1, |B|² = 1 + 0.1²
 
 
