@@ -113,6 +113,12 @@ def analyse(kind, n=5):
                     khat = k / max(np.linalg.norm(k), 1e-300)
                     v = vec[:, 0].reshape(nb, 3)
                     longitudinal = np.sum(np.abs(v @ khat) ** 2) / np.sum(np.abs(v) ** 2)
+    # the x-planes sliding in y against their neighbours: k = π / (plane spacing) along x
+    xs = np.unique(np.round(np.concatenate([seps[(0, t)][:, 0] for t in range(nb)]), 9))
+    k_zigzag = np.array([np.pi / np.min(np.diff(xs)), 0, 0])
+    # every site displaced by ŷ cos(k x): the same amplitude on each sublattice
+    pattern = np.tile([0.0, 1.0, 0.0], nb)
+    zigzag = (pattern @ stiffness(k_zigzag) @ pattern).real / (pattern @ pattern)
     stiff = P_TOT * c_stiff / (omega * rho_sph)
     std = np.sqrt(1 / rho_sph + stiff) - 1
     avg = np.sqrt(omega**2 / rho_sph + stiff) - 1
@@ -120,7 +126,8 @@ def analyse(kind, n=5):
     verdict = "stable" if worst > -1e-9 else f"grows at {growth:.2f}/h"
     print(
         f"{kind:5s} η {ETA}: ρ_SPH/ρ {rho_sph:.5f}  Ω {omega:.4f}  C {c_stiff:+.4f}  "
-        f"min eig T h² {worst * h * h:+.4f} ({verdict}, longitudinal part {longitudinal:.2f})"
+        f"min eig T h² {worst * h * h:+.4f} ({verdict}, longitudinal part {longitudinal:.2f}), "
+        f"plane zig-zag {zigzag * h * h:+.4f}"
         f"  M3 phase offset per period: standard {std:+.4f}, average-h {avg:+.4f}"
     )
 

@@ -307,3 +307,81 @@ fn u2_bcc_lattice_density_is_uniform_and_matches_its_lattice_sum() {
     assert_eq!(sim.density_stats.neighbours_min, 59);
     assert_eq!(sim.density_stats.neighbours_max, 59);
 }
+
+/// Pressure makes a lattice an elastic solid (`scripts/lattice_stiffness.py`, README M3):
+/// a displacement ξ feels ξ'' = −(2P/ρ) T(k) ξ. For the planes normal to x sliding in y
+/// against their neighbours (k = π/plane spacing) the script's "plane zig-zag" gives
+/// T h² = −0.1379 on the simple cubic lattice at η = 1.2, so the mode grows at
+/// σ = √(2P|T|/ρ) = 0.525/h when P = 1; on bcc T h² = +0.168 and it only oscillates.
+/// Viscosity is off: this is the pressure force alone.
+#[test]
+fn pressure_grows_the_plane_zigzag_of_a_cubic_lattice_at_its_stiffness_rate_and_not_on_bcc() {
+    use lodestar::setup::{adiabatic_params, fill_lattice, Lattice};
+    let zigzag_growth = |kind: Lattice| {
+        let cells = 8;
+        let (domain, size) = ([-0.5; 3], 1.0);
+        // the x-planes of the lattice: Δx apart (cubic), a/2 apart (bcc, cube side a)
+        let a = size / cells as f64;
+        let (dx, plane) = match kind {
+            Lattice::Bcc => (a * 3f64.sqrt() / 2.0, a / 2.0),
+            _ => (a, a),
+        };
+        let sign = |x: f64| {
+            let i = ((x - domain[0]) / plane).floor() as i64;
+            if i % 2 == 0 {
+                1.0
+            } else {
+                -1.0
+            }
+        };
+        let eps = 1e-9;
+        let mut p = lodestar::particles::Particles::default();
+        // P = (γ − 1) ρ u = 1 at ρ = 1
+        fill_lattice(&mut p, kind, domain, [0.5; 3], dx, 1.0, |x| {
+            ([0.0, eps * sign(x[0]), 0.0], 1.5)
+        });
+        let total: f64 = p.mass.iter().sum();
+        p.mass.iter_mut().for_each(|m| *m /= total);
+        let box_domain = lodestar::params::Domain {
+            periodic: true,
+            min: [-0.5; 3],
+            max: [0.5; 3],
+        };
+        let mut params = adiabatic_params("lattice", 5.0 / 3.0, box_domain, 1.0, 1.0);
+        params.viscosity.alpha = 0.0;
+        params.viscosity.alpha_min = 0.0;
+        params.viscosity.switch = false;
+        p.alpha.fill(0.0);
+        let mut sim = lodestar::simulation::Simulation::new(
+            p,
+            params,
+            lodestar::snapshot::IntegratorState::START,
+        );
+        sim.evaluate().unwrap();
+        let h = sim.parts.h[0];
+        let amplitude = |sim: &lodestar::simulation::Simulation| {
+            let ps = &sim.parts;
+            let s: f64 = (0..ps.len())
+                .map(|i| sign(ps.pos[0][i]) * ps.vel[1][i])
+                .sum();
+            (s / ps.len() as f64).abs()
+        };
+        // v(0) = ε seeds ξ' = ε cosh σt: sample once e^(−2σt) is negligible
+        let times: Vec<f64> = (1..=12).map(|k| k as f64 * h).collect();
+        let amplitudes: Vec<f64> = times
+            .iter()
+            .map(|&t| {
+                sim.advance_to(t).unwrap();
+                amplitude(&sim) / eps
+            })
+            .collect();
+        // σ h between t = 6h and 12h, and the largest amplitude over ε
+        let rate = (amplitudes[11] / amplitudes[5]).ln() / 6.0;
+        (rate, amplitudes.iter().cloned().fold(0.0, f64::max))
+    };
+    let (cubic, grown) = zigzag_growth(Lattice::Cubic);
+    let (_, bcc_max) = zigzag_growth(Lattice::Bcc);
+    println!("cubic: σ h = {cubic:.4} (lattice sum 0.525), grown {grown:.1}×; bcc: at most {bcc_max:.3}×");
+    assert!((cubic - 0.525).abs() < 0.015, "cubic σ h = {cubic}");
+    assert!(bcc_max < 2.0, "the bcc zig-zag grew {bcc_max}×");
+}
