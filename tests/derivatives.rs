@@ -279,7 +279,7 @@ fn u7_viscosity_matches_its_continuum_limit() {
 
 /// The bcc lattice (the M3 default): every site is equivalent, so h, ρ and Ω are the same
 /// everywhere, and they equal an independent lattice sum (`scripts/lattice_stiffness.py`:
-/// ρ_SPH = 0.99517 of the mean density, Ω = 1.0237, 58 neighbours within 2h).
+/// ρ_SPH = 0.99517 of the mean density, Ω = 1.0237, 58 neighbours within 2h, 59 with itself).
 #[test]
 fn u2_bcc_lattice_density_is_uniform_and_matches_its_lattice_sum() {
     use lodestar::params::Formalism;
@@ -318,16 +318,19 @@ fn u2_bcc_lattice_density_is_uniform_and_matches_its_lattice_sum() {
 fn pressure_grows_the_plane_zigzag_of_a_cubic_lattice_at_its_stiffness_rate_and_not_on_bcc() {
     use lodestar::setup::{adiabatic_params, fill_lattice, Lattice};
     let zigzag_growth = |kind: Lattice| {
-        let cells = 8;
-        let (domain, size) = ([-0.5; 3], 1.0);
-        // the x-planes of the lattice: Δx apart (cubic), a/2 apart (bcc, cube side a)
-        let a = size / cells as f64;
+        let domain = lodestar::params::Domain {
+            periodic: true,
+            min: [-0.5; 3],
+            max: [0.5; 3],
+        };
+        // 8 cells across the unit box; the x-planes are Δx apart (cubic), a/2 (bcc, side a)
+        let a = 1.0 / 8.0;
         let (dx, plane) = match kind {
             Lattice::Bcc => (a * 3f64.sqrt() / 2.0, a / 2.0),
             _ => (a, a),
         };
         let sign = |x: f64| {
-            let i = ((x - domain[0]) / plane).floor() as i64;
+            let i = ((x - domain.min[0]) / plane).floor() as i64;
             if i % 2 == 0 {
                 1.0
             } else {
@@ -337,17 +340,12 @@ fn pressure_grows_the_plane_zigzag_of_a_cubic_lattice_at_its_stiffness_rate_and_
         let eps = 1e-9;
         let mut p = lodestar::particles::Particles::default();
         // P = (γ − 1) ρ u = 1 at ρ = 1
-        fill_lattice(&mut p, kind, domain, [0.5; 3], dx, 1.0, |x| {
+        fill_lattice(&mut p, kind, domain.min, domain.max, dx, 1.0, |x| {
             ([0.0, eps * sign(x[0]), 0.0], 1.5)
         });
         let total: f64 = p.mass.iter().sum();
         p.mass.iter_mut().for_each(|m| *m /= total);
-        let box_domain = lodestar::params::Domain {
-            periodic: true,
-            min: [-0.5; 3],
-            max: [0.5; 3],
-        };
-        let mut params = adiabatic_params("lattice", 5.0 / 3.0, box_domain, 1.0, 1.0);
+        let mut params = adiabatic_params("lattice", 5.0 / 3.0, domain, 1.0, 1.0);
         params.viscosity.alpha = 0.0;
         params.viscosity.alpha_min = 0.0;
         params.viscosity.switch = false;
