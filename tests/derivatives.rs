@@ -316,21 +316,13 @@ fn u2_bcc_lattice_density_is_uniform_and_matches_its_lattice_sum() {
 /// Viscosity is off: this is the pressure force alone.
 #[test]
 fn pressure_grows_the_plane_zigzag_of_a_cubic_lattice_at_its_stiffness_rate_and_not_on_bcc() {
-    use lodestar::setup::{adiabatic_params, fill_lattice, Lattice};
+    use lodestar::setup::Lattice;
     let zigzag_growth = |kind: Lattice| {
-        let domain = lodestar::params::Domain {
-            periodic: true,
-            min: [-0.5; 3],
-            max: [0.5; 3],
-        };
-        // 8 cells across the unit box; the x-planes are Δx apart (cubic), a/2 (bcc, side a)
+        // 8 cells across the unit box; the x-planes are a apart (cubic), a/2 (bcc)
         let a = 1.0 / 8.0;
-        let (dx, plane) = match kind {
-            Lattice::Bcc => (a * 3f64.sqrt() / 2.0, a / 2.0),
-            _ => (a, a),
-        };
+        let plane = if kind == Lattice::Bcc { a / 2.0 } else { a };
         let sign = |x: f64| {
-            let i = ((x - domain.min[0]) / plane).floor() as i64;
+            let i = ((x + 0.5) / plane).floor() as i64;
             if i % 2 == 0 {
                 1.0
             } else {
@@ -338,23 +330,13 @@ fn pressure_grows_the_plane_zigzag_of_a_cubic_lattice_at_its_stiffness_rate_and_
             }
         };
         let eps = 1e-9;
-        let mut p = lodestar::particles::Particles::default();
         // P = (γ − 1) ρ u = 1 at ρ = 1
-        fill_lattice(&mut p, kind, domain.min, domain.max, dx, 1.0, |x| {
-            ([0.0, eps * sign(x[0]), 0.0], 1.5)
+        let state = |x: [f64; 3]| ([0.0, eps * sign(x[0]), 0.0], 1.5);
+        let mut sim = lattice_sim_on(kind, 8, 1.0, state, |prm| {
+            prm.viscosity.alpha = 0.0;
+            prm.viscosity.alpha_min = 0.0;
+            prm.viscosity.switch = false;
         });
-        let total: f64 = p.mass.iter().sum();
-        p.mass.iter_mut().for_each(|m| *m /= total);
-        let mut params = adiabatic_params("lattice", 5.0 / 3.0, domain, 1.0, 1.0);
-        params.viscosity.alpha = 0.0;
-        params.viscosity.alpha_min = 0.0;
-        params.viscosity.switch = false;
-        p.alpha.fill(0.0);
-        let mut sim = lodestar::simulation::Simulation::new(
-            p,
-            params,
-            lodestar::snapshot::IntegratorState::START,
-        );
         sim.evaluate().unwrap();
         let h = sim.parts.h[0];
         let amplitude = |sim: &lodestar::simulation::Simulation| {

@@ -2,6 +2,8 @@
 //! their failure modes (S2), and a sink forming at the analytic time of a collapse (S3).
 #![allow(clippy::needless_range_loop)]
 
+mod common;
+
 use lodestar::params::SinkParams;
 use lodestar::particles::{Active, Particles};
 use lodestar::setup::gravity::gravity_params;
@@ -250,25 +252,11 @@ fn lattice_with_sink(
     x_sink: [f64; 3],
 ) -> (Simulation, f64, lodestar::params::Domain) {
     let (dx, domain) = lodestar::setup::unit_box(nx).unwrap();
-    let mut p = Particles::default();
-    fill_lattice(
-        &mut p,
-        Lattice::Cubic,
-        domain.min,
-        domain.max,
-        dx,
-        dx.powi(3),
-        |_| ([0.0; 3], 1.0),
-    );
-    let params = lodestar::setup::adiabatic_params("lattice", 5.0 / 3.0, domain, 1.0, 1.0);
-    p.sinks
+    let mut sim = common::lattice_sim(nx, 1.0, |_| ([0.0; 3], 1.0), |_| {});
+    sim.parts
+        .sinks
         .push(0, m_sink, x_sink, [0.0; 3], 0.5 * dx, 0.0, 0.0);
-    p.alpha.fill(params.viscosity.alpha);
-    (
-        Simulation::new(p, params, IntegratorState::START),
-        dx,
-        domain,
-    )
+    (sim, dx, domain)
 }
 
 /// Spec §9: a sink between two gas particles, (x_s − x_a)·(x_s − x_b) < 0, switches off

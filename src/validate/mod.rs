@@ -320,10 +320,12 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
         fits.push(w);
     }
     for (k, (a, b)) in [(16, 32), (32, 64), (64, 128)].iter().enumerate() {
-        let order = |e: &dyn Fn(&WaveFit) -> f64| (e(&fits[k]) / e(&fits[k + 1])).log2();
-        let l2 = order(&|w| w.l2);
+        let (coarse, fine) = (&fits[k], &fits[k + 1]);
+        let l2 = (coarse.l2 / fine.l2).log2();
         r.add(format!("M3 L2 order {a}→{b}"), l2, "≥ 1.5", l2 >= 1.5);
-        let loss = order(&|w| (1.0 - w.amplitude).abs());
+        let loss = ((1.0 - coarse.amplitude) / (1.0 - fine.amplitude))
+            .abs()
+            .log2();
         r.add(
             format!("M3 amplitude-loss order {a}→{b}"),
             loss,

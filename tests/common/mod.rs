@@ -3,7 +3,7 @@
 
 use lodestar::params::RunParams;
 use lodestar::particles::Particles;
-use lodestar::setup::{adiabatic_params, cubic_lattice};
+use lodestar::setup::{adiabatic_params, fill_lattice, Lattice};
 use lodestar::simulation::Simulation;
 use lodestar::snapshot::IntegratorState;
 
@@ -16,9 +16,23 @@ pub fn lattice_sim(
     state: impl Fn([f64; 3]) -> ([f64; 3], f64),
     tweak: impl FnOnce(&mut RunParams),
 ) -> Simulation {
-    let (dx, domain) = lodestar::setup::unit_box(nx).unwrap();
-    let mut p = Particles::with_capacity(nx * nx * nx);
-    cubic_lattice(&mut p, domain.min, domain.max, dx, rho0 * dx.powi(3), state);
+    lattice_sim_on(Lattice::Cubic, nx, rho0, state, tweak)
+}
+
+/// `cells`³ cells of a `kind` lattice (one site each, two on bcc, …) of density rho0 filling
+/// the periodic unit box exactly, with the given (v, u) field.
+pub fn lattice_sim_on(
+    kind: Lattice,
+    cells: usize,
+    rho0: f64,
+    state: impl Fn([f64; 3]) -> ([f64; 3], f64),
+    tweak: impl FnOnce(&mut RunParams),
+) -> Simulation {
+    let (_, domain) = lodestar::setup::unit_box(cells).unwrap();
+    let dx = 1.0 / (cells as f64 * kind.along_row());
+    let mut p = Particles::default();
+    let m = rho0 * kind.cell_volume() * dx.powi(3);
+    fill_lattice(&mut p, kind, domain.min, domain.max, dx, m, state);
     let mut params = adiabatic_params("lattice", 5.0 / 3.0, domain, 1.0, 1.0);
     tweak(&mut params);
     p.alpha.fill(params.viscosity.alpha);
