@@ -18,14 +18,14 @@ use crate::integrator::{
     bin_of, bin_step, evolved, initial_particle_step, sink_error_step, wanted_step, Bounds, F21,
     F22, MAX_BIN, U_SLOT,
 };
-use crate::neighbours::{find, CandidateList, Candidates, Search};
+use crate::neighbours::{find, CandidateList, Candidates, Reach, Reached, Search};
 use crate::params::{Domain, RunParams};
 use crate::particles::{permute_by, retain_by, Active, Particles};
 use crate::simulation::{evaluate, stall_hint, Simulation};
 use crate::sinks::{accrete, try_create};
 use crate::tree::Tree;
 use bumpalo::Bump;
-use lodestar_kernels::min_image;
+use lodestar_kernels::Simd;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -585,24 +585,13 @@ fn limit_steps(
             let node = &tree.nodes[g];
             let cands = Candidates::build(bump, list, tree, p, domain, g);
             let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
+            let mut reached = Reached::new_in(bump, &cands);
             (node.start..node.end)
                 .filter(|&a| ends[a])
                 .map(|a| {
                     let xa = cands.relative(p, domain, a);
-                    let h_a = p.h[a];
-                    let mut near = Vec::new();
-                    cands.for_each_reachable(xa, h_a, true, &periods, |ch| {
-                        for c in ch.start..ch.end {
-                            let b = cands.idx[c];
-                            let r2: f64 = (0..3)
-                                .map(|d| min_image(xa[d] - cands.pos[d][c], periods[d]).powi(2))
-                                .sum();
-                            if r2 < (2.0 * h_a.max(p.h[b])).powi(2) {
-                                near.push(b);
-                            }
-                        }
-                    });
-                    (a, near)
+                    cands.reach::<Simd>(xa, p.h[a], Reach::Mutual, &periods, &mut reached);
+                    (a, reached.indices(&cands).collect())
                 })
                 .collect()
         })

@@ -4,13 +4,13 @@
 //! sums over b with r_ab < 2h_a and writes only its own slots.
 
 use crate::error::{Error, Result};
-use crate::neighbours::{find, CandidateList, Candidates, Search};
+use crate::neighbours::{find, CandidateList, Candidates, Reach, Reached, Search};
 use crate::params::{DensityParams, Domain};
 use crate::particles::{Active, Particles};
 use crate::tree::Tree;
 use bumpalo::Bump;
 use lodestar_kernels::hydro::{DensityResult, DensitySums};
-use lodestar_kernels::{min_image, Lane};
+use lodestar_kernels::Lane;
 use rayon::prelude::*;
 
 /// Newton steps before the iteration falls back to bisection.
@@ -19,6 +19,9 @@ const NEWTON_MAX: usize = 30;
 const ITER_MAX: usize = 200;
 /// Candidate lists cover this factor beyond the current 2h (one Newton step may grow h by 1.2).
 pub const REACH_MARGIN: f64 = 1.2;
+/// A particle's own neighbour list covers this factor beyond 2h, so that the Newton steps
+/// of a converging h reuse it.
+const REACH_COMPACT: f64 = 1.05;
 
 #[derive(Clone, Copy, Debug, Default)]
 struct Converged {
@@ -189,8 +192,8 @@ fn solve_group<L: Lane, const SOFTENING: bool>(
         };
         let cands = Candidates::build(bump, &list, tree, parts, domain, group);
         let periods = cands.periods(domain, node.half(), radius);
-        let mass = cands.masses(bump, &parts.mass);
         let vel: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.vel[d]));
+        let mut reached = Reached::new_in(bump, &cands);
         let mut all_done = true;
         for (s, i) in state.iter_mut().zip(members.clone()) {
             if s.done.is_some() {
@@ -198,24 +201,24 @@ fn solve_group<L: Lane, const SOFTENING: bool>(
             }
             let xa_rel = cands.relative(parts, domain, i);
             let va = [parts.vel[0][i], parts.vel[1][i], parts.vel[2][i]];
-            let sums_at = |h: f64| {
+            // the neighbours within 2h·REACH_COMPACT, found again once h outgrows them
+            let mut h_reached = 0.0;
+            let mut sums_at = |h: f64| {
+                if h > h_reached {
+                    cands.reach::<L>(xa_rel, h, Reach::Own(REACH_COMPACT), &periods, &mut reached);
+                    h_reached = h * REACH_COMPACT;
+                }
                 let h_inv = L::splat(1.0 / h);
-                let xa = xa_rel.map(L::splat);
-                let va = va.map(L::splat);
+                let (xa, va) = (xa_rel.map(L::splat), va.map(L::splat));
                 let mut acc = DensitySums::<L>::default();
-                cands.for_each_reachable(xa_rel, h, false, &periods, |chunk| {
-                    for c in (chunk.start..chunk.end).step_by(L::WIDTH) {
-                        let d = std::array::from_fn(|k| {
-                            min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
-                        });
-                        let dv = std::array::from_fn(|k| va[k] - L::load(vel[k], c));
-                        let mb = L::load(mass, c);
-                        let q = acc.add(d, dv, mb, h_inv);
-                        if SOFTENING {
-                            acc.add_softening(q, mb);
-                        }
+                for c in (0..reached.padded_len::<L>()).step_by(L::WIDTH) {
+                    let (d, mb) = cands.separations(xa, &reached, c, &periods);
+                    let dv = std::array::from_fn(|k| va[k] - reached.gather::<L>(vel[k], c));
+                    let q = acc.add(d, dv, mb, h_inv);
+                    if SOFTENING {
+                        acc.add_softening(q, mb);
                     }
-                });
+                }
                 acc.finish(h)
             };
             while 2.0 * s.h <= radius {

@@ -7,14 +7,14 @@
 
 use crate::eos::{evolves_u, pressure_sound_speed};
 use crate::magnetic::{cleaning_speed, magnetosonic_speed, psi_of};
-use crate::neighbours::{map_groups, CandidateList, Candidates};
+use crate::neighbours::{map_groups, CandidateList, Candidates, Reach, Reached};
 use crate::params::{Domain, Formalism, MhdParams, PsiForm, RunParams};
 use crate::particles::{Active, Particles};
 use crate::tree::{wrap, Tree};
 use bumpalo::Bump;
 use lodestar_kernels::hydro::{dot, hydro_pair, Dissipation, HydroAcc, HydroSide, PairKernel};
 use lodestar_kernels::mhd::{fast_speed, mhd_pair, MhdAcc, MhdSide, MhdTerms};
-use lodestar_kernels::{min_image, Lane};
+use lodestar_kernels::Lane;
 use rayon::prelude::*;
 
 /// Per-particle equation-of-state values every pair needs, computed once per evaluation.
@@ -236,7 +236,6 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
     let node = &tree.nodes[group];
     let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
     let field = |src: &[f64]| cands.field(bump, src);
-    let mass = cands.masses(bump, &parts.mass);
     let vel: [_; 3] = std::array::from_fn(|d| field(&parts.vel[d]));
     let h_inv = field(&th.h_inv);
     let hydro = HydroSide {
@@ -263,6 +262,7 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
         };
         (side, m, terms)
     });
+    let mut reached = Reached::new_in(bump, cands);
     let with_mean = matches!(mag, Some((_, t)) if t.formalism == Formalism::AverageH);
     let mut lanes = 0u64;
     // sinks relative to the group centre (nearest image), for the rule that a sink between
@@ -281,7 +281,6 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
                 return ForceOut::default();
             }
             let xa_rel = cands.relative(parts, domain, i);
-            let xa = xa_rel.map(L::splat);
             let va: [L; 3] = std::array::from_fn(|d| L::splat(parts.vel[d][i]));
             let h_inv_a = L::splat(th.h_inv[i]);
             let a_side = HydroSide {
@@ -320,59 +319,58 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
                     .map(|sa| sa.map(L::splat))
                     .collect()
             };
-            cands.for_each_reachable(xa_rel, h_a, true, &periods, |ch| {
-                lanes += (ch.end - ch.start) as u64;
-                for c in (ch.start..ch.end).step_by(L::WIDTH) {
-                    let d = std::array::from_fn(|k| {
-                        min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
-                    });
-                    let b_side = HydroSide {
-                        p_term: L::load(hydro.p_term, c),
-                        omega_inv: L::load(hydro.omega_inv, c),
-                        rho: L::load(hydro.rho, c),
-                        pressure: L::load(hydro.pressure, c),
-                        alpha: L::load(hydro.alpha, c),
-                        u: L::load(hydro.u, c),
-                    };
-                    let k = PairKernel::new(d, h_inv_a, L::load(h_inv, c), with_mean);
-                    let dv: [L; 3] = std::array::from_fn(|d| va[d] - L::load(vel[d], c));
-                    let w = dot(dv, k.rhat);
-                    let mb = L::load(mass, c);
-                    // (s − a)·(s − b) < 0: the sink lies inside the sphere on the diameter ab
-                    let mb_force = if !SINKS || sinks_near.is_empty() {
-                        mb
-                    } else {
-                        sinks_near.iter().fold(mb, |m, sa| {
-                            let s_b = std::array::from_fn(|k| sa[k] + d[k]);
-                            L::select(dot(*sa, s_b).lt(L::splat(0.0)), L::splat(0.0), m)
-                        })
-                    };
-                    let v_sig = match (&magnetic, &a_mag) {
-                        (Some((side, _, terms)), Some(a_m)) => {
-                            let b_m = MhdSide {
-                                b: std::array::from_fn(|d| L::load(side.b[d], c)),
-                                omega_rho2_inv: L::load(side.omega_rho2_inv, c),
-                                omega_inv: b_side.omega_inv,
-                                aniso: L::load(side.aniso, c),
-                                pmag_term: L::load(side.pmag_term, c),
-                                psi_term: L::load(side.psi_term, c),
-                                cw2: L::load(side.cw2, c),
-                                four_c2_rho_inv: L::load(side.four_c2_rho_inv, c),
-                                rho: b_side.rho,
-                                alpha_b: L::load(side.alpha_b, c),
-                            };
-                            // fast speeds projected on r̂, shared by viscosity and resistivity
-                            let v_sig = L::splat(0.5)
-                                * (fast_speed(a_m, dot(a_m.b, k.rhat))
-                                    + fast_speed(&b_m, dot(b_m.b, k.rhat)));
-                            mhd_pair(&k, mb, mb_force, dv, w, v_sig, a_m, &b_m, terms, &mut macc);
-                            v_sig
-                        }
-                        _ => L::splat(0.5) * (c_a + L::load(c_sound, c)),
-                    };
-                    hydro_pair(&k, mb, mb_force, w, v_sig, &a_side, &b_side, diss, &mut acc);
-                }
-            });
+            cands.reach::<L>(xa_rel, h_a, Reach::Mutual, &periods, &mut reached);
+            let xa = xa_rel.map(L::splat);
+            let lanes_a = reached.padded_len::<L>();
+            lanes += lanes_a as u64;
+            let gather = |cache_field: &[f64], c: usize| reached.gather::<L>(cache_field, c);
+            for c in (0..lanes_a).step_by(L::WIDTH) {
+                let (d, mb) = cands.separations(xa, &reached, c, &periods);
+                let b_side = HydroSide {
+                    p_term: gather(hydro.p_term, c),
+                    omega_inv: gather(hydro.omega_inv, c),
+                    rho: gather(hydro.rho, c),
+                    pressure: gather(hydro.pressure, c),
+                    alpha: gather(hydro.alpha, c),
+                    u: gather(hydro.u, c),
+                };
+                let k = PairKernel::new(d, h_inv_a, gather(h_inv, c), with_mean);
+                let dv: [L; 3] = std::array::from_fn(|d| va[d] - gather(vel[d], c));
+                let w = dot(dv, k.rhat);
+                // (s − a)·(s − b) < 0: the sink lies inside the sphere on the diameter ab
+                let mb_force = if !SINKS || sinks_near.is_empty() {
+                    mb
+                } else {
+                    sinks_near.iter().fold(mb, |m, sa| {
+                        let s_b = std::array::from_fn(|k| sa[k] + d[k]);
+                        L::select(dot(*sa, s_b).lt(L::splat(0.0)), L::splat(0.0), m)
+                    })
+                };
+                let v_sig = match (&magnetic, &a_mag) {
+                    (Some((side, _, terms)), Some(a_m)) => {
+                        let b_m = MhdSide {
+                            b: std::array::from_fn(|d| gather(side.b[d], c)),
+                            omega_rho2_inv: gather(side.omega_rho2_inv, c),
+                            omega_inv: b_side.omega_inv,
+                            aniso: gather(side.aniso, c),
+                            pmag_term: gather(side.pmag_term, c),
+                            psi_term: gather(side.psi_term, c),
+                            cw2: gather(side.cw2, c),
+                            four_c2_rho_inv: gather(side.four_c2_rho_inv, c),
+                            rho: b_side.rho,
+                            alpha_b: gather(side.alpha_b, c),
+                        };
+                        // fast speeds projected on r̂, shared by viscosity and resistivity
+                        let v_sig = L::splat(0.5)
+                            * (fast_speed(a_m, dot(a_m.b, k.rhat))
+                                + fast_speed(&b_m, dot(b_m.b, k.rhat)));
+                        mhd_pair(&k, mb, mb_force, dv, w, v_sig, a_m, &b_m, terms, &mut macc);
+                        v_sig
+                    }
+                    _ => L::splat(0.5) * (c_a + gather(c_sound, c)),
+                };
+                hydro_pair(&k, mb, mb_force, w, v_sig, &a_side, &b_side, diss, &mut acc);
+            }
             let mut o = ForceOut {
                 acc: acc.a.map(|x| x.sum()),
                 du: acc.du.sum(),

@@ -4,13 +4,13 @@
 //! the Tricco & Price (2013) resistivity switch α_B = clamp(h|∇B|/|B|, 0, 1) (spec §6.2),
 //! which the force pass needs for every neighbour, hence a pass of its own.
 
-use crate::neighbours::{map_groups, CandidateList, Candidates};
+use crate::neighbours::{map_groups, CandidateList, Candidates, Reach, Reached};
 use crate::params::{Domain, MhdParams, PsiForm};
 use crate::particles::{Active, Particles};
 use crate::tree::Tree;
 use bumpalo::Bump;
 use lodestar_kernels::mhd::FieldGradientSums;
-use lodestar_kernels::{min_image, Lane};
+use lodestar_kernels::Lane;
 use rayon::prelude::*;
 
 /// sqrt(c² + v_A²) = sqrt(c² + B²/ρ) (μ0 = 1): the fast speed across the field, the
@@ -120,29 +120,26 @@ fn field_group<'b, L: Lane>(
     } = *ctx;
     let node = &tree.nodes[group];
     let periods = cands.periods(domain, node.half(), 2.0 * node.hmax);
-    let mass = cands.masses(bump, &parts.mass);
     let bfield: [_; 3] = std::array::from_fn(|d| cands.field(bump, &parts.bfield[d]));
+    let mut reached = Reached::new_in(bump, cands);
     (node.start..node.end)
         .map(|i| {
             if !active.has(i) {
                 return FieldOut::default();
             }
             let xa_rel = cands.relative(parts, domain, i);
-            let xa = xa_rel.map(L::splat);
             let b_a: [f64; 3] = std::array::from_fn(|d| parts.bfield[d][i]);
             let b_a_lanes = b_a.map(L::splat);
             let h = parts.h[i];
             let h_inv = L::splat(1.0 / h);
             let mut sums = FieldGradientSums::<L>::default();
-            cands.for_each_reachable(xa_rel, h, false, &periods, |ch| {
-                for c in (ch.start..ch.end).step_by(L::WIDTH) {
-                    let d = std::array::from_fn(|k| {
-                        min_image(xa[k] - L::load(&cands.pos[k], c), periods[k])
-                    });
-                    let db = std::array::from_fn(|k| b_a_lanes[k] - L::load(bfield[k], c));
-                    sums.add(d, db, L::load(mass, c), h_inv);
-                }
-            });
+            cands.reach::<L>(xa_rel, h, Reach::Own(1.0), &periods, &mut reached);
+            let xa = xa_rel.map(L::splat);
+            for c in (0..reached.padded_len::<L>()).step_by(L::WIDTH) {
+                let (d, mb) = cands.separations(xa, &reached, c, &periods);
+                let db = std::array::from_fn(|k| b_a_lanes[k] - reached.gather::<L>(bfield[k], c));
+                sums.add(d, db, mb, h_inv);
+            }
             // g[i][j] = ∂_j B^i
             let g = sums.finish(h, parts.omega[i], parts.rho[i]);
             let grad_norm = g.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();

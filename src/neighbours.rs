@@ -103,14 +103,16 @@ pub struct Candidates<'b> {
     pub idx: BVec<'b, usize>,
     /// positions relative to the group centre (nearest image), padded
     pub pos: [BVec<'b, f64>; 3],
-    /// whether a slot holds a real particle
-    real: BVec<'b, bool>,
+    /// smoothing lengths, for the mutual reach 2 max(h_a, h_b)
+    h: BVec<'b, f64>,
+    /// masses, zero in the padding slots
+    mass: BVec<'b, f64>,
     pub chunks: BVec<'b, Chunk>,
-    /// the chunks' boxes as SoA (centre, half-width, h_max), padded to whole SIMD batches
-    /// with boxes nothing reaches, for testing a particle against 8 chunks at once
-    chunk_centre: [BVec<'b, f64>; 3],
-    chunk_half: [BVec<'b, f64>; 3],
-    chunk_hmax: BVec<'b, f64>,
+    /// the chunks' boxes, for testing a particle against a SIMD batch of chunks at once
+    chunk_boxes: Boxes<'b>,
+    /// the boxes around each batch of consecutive chunks (neighbours in tree order), tested
+    /// first so that a particle tests only the chunk batches near it
+    batch_boxes: Boxes<'b>,
     /// the group's centre
     pub centre: [f64; 3],
     /// real candidates (without padding)
@@ -127,32 +129,25 @@ impl<'b> Candidates<'b> {
         self.count == 0
     }
 
-    /// Padded length, a whole number of SIMD batches.
-    pub fn padded_len(&self) -> usize {
-        self.pos[0].len()
-    }
-
-    /// Gathers one per-particle field into the cache. Padding slots repeat a real
-    /// particle's value: finite, and multiplied by the zero mass of [`Candidates::masses`].
+    /// Copies one per-particle field into cache order. Padding and sentinel slots repeat a
+    /// real particle's value: finite, and multiplied by their zero mass.
     pub fn field(&self, bump: &'b Bump, src: &[f64]) -> &'b [f64] {
         let idx = &self.idx[..];
         bump.alloc_slice_fill_with(idx.len(), |k| src[idx[k]])
     }
 
-    /// The candidates' masses, zero in the padding slots: every pair term carries m_b, so
-    /// padding lanes contribute nothing wherever their (far, or wrapped) positions land.
-    pub fn masses(&self, bump: &'b Bump, mass: &[f64]) -> &'b [f64] {
-        let (idx, real) = (&self.idx[..], &self.real[..]);
-        bump.alloc_slice_fill_with(idx.len(), |k| if real[k] { mass[idx[k]] } else { 0.0 })
-    }
-
-    /// Real candidate indices.
+    /// Real candidate indices (the slots with mass).
     pub fn indices(&self) -> impl Iterator<Item = usize> + '_ {
         self.idx
             .iter()
-            .zip(self.real.iter())
-            .filter(|(_, &r)| r)
+            .zip(self.mass.iter())
+            .filter(|(_, &m)| m > 0.0)
             .map(|(&j, _)| j)
+    }
+
+    /// Slots in the cache: the chunks, padded to whole SIMD batches, and the sentinel.
+    pub fn padded_len(&self) -> usize {
+        self.pos[0].len()
     }
 
     /// Per-axis (L, 1/L) for [`lodestar_kernels::min_image`] in the pair loops, for the axes
@@ -240,15 +235,15 @@ impl<'b> Candidates<'b> {
     ) -> Candidates<'b> {
         let gc = tree.nodes[group].centre();
         let size = domain.size();
-        let padded = list.idx.len() + list.run_ends.len() * (Simd::WIDTH - 1);
+        let padded = list.idx.len() + list.run_ends.len() * (Simd::WIDTH - 1) + 1;
         let mut c = Candidates {
             idx: BVec::with_capacity_in(padded, bump),
             pos: std::array::from_fn(|_| BVec::with_capacity_in(padded, bump)),
-            real: BVec::with_capacity_in(padded, bump),
+            h: BVec::with_capacity_in(padded, bump),
+            mass: BVec::with_capacity_in(padded, bump),
             chunks: BVec::with_capacity_in(list.run_ends.len(), bump),
-            chunk_centre: std::array::from_fn(|_| BVec::new_in(bump)),
-            chunk_half: std::array::from_fn(|_| BVec::new_in(bump)),
-            chunk_hmax: BVec::new_in(bump),
+            chunk_boxes: Boxes::new_in(bump, list.run_ends.len()),
+            batch_boxes: Boxes::new_in(bump, list.run_ends.len().div_ceil(Simd::WIDTH)),
             centre: gc,
             count: list.idx.len(),
         };
@@ -263,7 +258,8 @@ impl<'b> Candidates<'b> {
             };
             for &j in &list.idx[run_start..run_end] {
                 c.idx.push(j);
-                c.real.push(true);
+                c.h.push(parts.h[j]);
+                c.mass.push(parts.mass[j]);
                 for d in 0..3 {
                     let rel = wrap(parts.pos[d][j] - gc[d], size[d], domain.periodic);
                     c.pos[d].push(rel);
@@ -275,66 +271,270 @@ impl<'b> Candidates<'b> {
             let last = list.idx[run_end - 1];
             while !(c.idx.len() - chunk.start).is_multiple_of(Simd::WIDTH) {
                 c.idx.push(last);
-                c.real.push(false);
+                c.h.push(0.0);
+                c.mass.push(0.0);
                 for d in 0..3 {
                     c.pos[d].push(FAR);
                 }
             }
             chunk.end = c.idx.len();
-            for d in 0..3 {
-                c.chunk_centre[d].push(0.5 * (chunk.lo[d] + chunk.hi[d]));
-                c.chunk_half[d].push(0.5 * (chunk.hi[d] - chunk.lo[d]));
-            }
-            c.chunk_hmax.push(chunk.hmax);
+            c.chunk_boxes.push(chunk.lo, chunk.hi, chunk.hmax);
             c.chunks.push(chunk);
             run_start = run_end;
         }
-        // padding boxes: a negative-infinite half-width puts them infinitely far from every
-        // point, with or without the periodic wrap (which can map FAR anywhere in the box)
-        while !c.chunk_hmax.len().is_multiple_of(Simd::WIDTH) {
-            for d in 0..3 {
-                c.chunk_centre[d].push(0.0);
-                c.chunk_half[d].push(f64::NEG_INFINITY);
-            }
-            c.chunk_hmax.push(0.0);
+        // the sentinel slot that pads a particle's compacted list (`Reached`)
+        c.idx.push(list.idx.last().copied().unwrap_or(0));
+        c.h.push(0.0);
+        c.mass.push(0.0);
+        for d in 0..3 {
+            c.pos[d].push(FAR);
         }
+        c.chunk_boxes.pad();
+        for batch in c.chunks.chunks(Simd::WIDTH) {
+            let (mut lo, mut hi, mut hmax) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3], 0.0f64);
+            for chunk in batch {
+                for d in 0..3 {
+                    lo[d] = lo[d].min(chunk.lo[d]);
+                    hi[d] = hi[d].max(chunk.hi[d]);
+                }
+                hmax = hmax.max(chunk.hmax);
+            }
+            c.batch_boxes.push(lo, hi, hmax);
+        }
+        c.batch_boxes.pad();
         c
     }
 
-    /// Calls `visit` with every chunk that a particle at `x` (relative to the group centre)
-    /// with smoothing length `h` can reach: within 2h, or within 2 max(h, h_chunk) when
-    /// `mutual`. Boxes are tested a SIMD batch of chunks at a time, through the periodic
-    /// boundary along the axes of `periods`.
-    #[inline]
-    pub fn for_each_reachable(
+    /// Writes to the front of `out` the index of every chunk that a particle at `x`
+    /// (relative to the group centre) with smoothing length `h` can reach, in order, and
+    /// returns how many: within 2h, or within 2 max(h, h_chunk) when `mutual`. Boxes are
+    /// tested a SIMD batch at a time, first the boxes around each batch of chunks, then the
+    /// chunks of the batches reached, through the periodic boundary along `periods`; the
+    /// lists are compacted without branches, so a reach costs no mispredicted jumps but the
+    /// loops' ends. `out` and `scratch` need room for every chunk plus one SIMD batch.
+    fn reachable_chunks(
         &self,
         x: [f64; 3],
         h: f64,
         mutual: bool,
         periods: &[Option<(f64, f64)>; 3],
-        mut visit: impl FnMut(&Chunk),
-    ) {
-        let zero = Simd::splat(0.0);
+        scratch: &mut [u32],
+        out: &mut [u32],
+    ) -> usize {
         let two_h = Simd::splat(2.0 * h);
-        for base in (0..self.chunk_hmax.len()).step_by(Simd::WIDTH) {
-            let mut gap2 = zero;
+        let mut batches = 0;
+        for outer in (0..self.batch_boxes.len()).step_by(Simd::WIDTH) {
+            let bits = self.batch_boxes.reached(outer, x, two_h, mutual, periods);
+            batches += Simd::compact(bits, outer as u32, &mut scratch[batches..]);
+        }
+        let mut chunks = 0;
+        for &batch in &scratch[..batches] {
+            let base = batch as usize * Simd::WIDTH;
+            let bits = self.chunk_boxes.reached(base, x, two_h, mutual, periods);
+            chunks += Simd::compact(bits, base as u32, &mut out[chunks..]);
+        }
+        chunks
+    }
+}
+
+/// Axis-aligned boxes as SoA (centre, half-width, h_max of the particles inside), padded to
+/// whole SIMD batches with boxes nothing reaches.
+struct Boxes<'b> {
+    centre: [BVec<'b, f64>; 3],
+    half: [BVec<'b, f64>; 3],
+    hmax: BVec<'b, f64>,
+}
+
+impl<'b> Boxes<'b> {
+    fn new_in(bump: &'b Bump, n: usize) -> Self {
+        let cap = n.next_multiple_of(Simd::WIDTH);
+        Self {
+            centre: std::array::from_fn(|_| BVec::with_capacity_in(cap, bump)),
+            half: std::array::from_fn(|_| BVec::with_capacity_in(cap, bump)),
+            hmax: BVec::with_capacity_in(cap, bump),
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.hmax.len()
+    }
+
+    fn push(&mut self, lo: [f64; 3], hi: [f64; 3], hmax: f64) {
+        for d in 0..3 {
+            self.centre[d].push(0.5 * (lo[d] + hi[d]));
+            self.half[d].push(0.5 * (hi[d] - lo[d]));
+        }
+        self.hmax.push(hmax);
+    }
+
+    /// Pads to whole SIMD batches: a negative-infinite half-width puts a box infinitely far
+    /// from every point, with or without the periodic wrap.
+    fn pad(&mut self) {
+        while !self.len().is_multiple_of(Simd::WIDTH) {
             for d in 0..3 {
-                let off = Simd::splat(x[d]) - Simd::load(&self.chunk_centre[d], base);
-                let sep = min_image(off, periods[d]).abs() - Simd::load(&self.chunk_half[d], base);
-                let sep = sep.max(zero);
-                gap2 += sep * sep;
+                self.centre[d].push(0.0);
+                self.half[d].push(f64::NEG_INFINITY);
             }
-            let reach = if mutual {
-                two_h.max(Simd::splat(2.0) * Simd::load(&self.chunk_hmax, base))
-            } else {
-                two_h
-            };
-            let mut bits = Simd::bitmask(gap2.lt(reach * reach));
-            while bits != 0 {
-                let k = bits.trailing_zeros() as usize;
-                visit(&self.chunks[base + k]);
-                bits &= bits - 1;
+            self.hmax.push(0.0);
+        }
+    }
+
+    /// One bit per box of the batch at `base` that a particle at `x` reaches: within `two_h`
+    /// (2h), or 2 max(h, h_box) when `mutual`.
+    #[inline(always)]
+    fn reached(
+        &self,
+        base: usize,
+        x: [f64; 3],
+        two_h: Simd,
+        mutual: bool,
+        periods: &[Option<(f64, f64)>; 3],
+    ) -> u32 {
+        let zero = Simd::splat(0.0);
+        let mut gap2 = zero;
+        for d in 0..3 {
+            let off = Simd::splat(x[d]) - Simd::load(&self.centre[d], base);
+            let sep = min_image(off, periods[d]).abs() - Simd::load(&self.half[d], base);
+            let sep = sep.max(zero);
+            gap2 += sep * sep;
+        }
+        let reach = if mutual {
+            two_h.max(Simd::splat(2.0) * Simd::load(&self.hmax, base))
+        } else {
+            two_h
+        };
+        Simd::bitmask(gap2.lt(reach * reach))
+    }
+}
+
+/// Which candidates a particle a keeps in [`Candidates::reach`].
+#[derive(Clone, Copy, Debug)]
+pub enum Reach {
+    /// r_ab < 2h_a times the factor (gather loops; a factor > 1 lets the list serve an
+    /// h–ρ iteration while h grows by less than it)
+    Own(f64),
+    /// r_ab < 2 max(h_a, h_b) (force loops)
+    Mutual,
+}
+
+/// The candidates one particle reaches, compacted out of a group's cache so that its pair
+/// loops evaluate its neighbours only instead of whole leaf chunks (on a uniform
+/// distribution a fifth of the chunk lanes are neighbours): their cache slots, padded to
+/// whole SIMD batches with the cache's massless sentinel slot. The loops gather each field
+/// of b by slot ([`Candidates::separations`], [`Reached::gather`]). One per group, refilled
+/// for each particle, its storage sized once for the whole cache.
+pub struct Reached<'b> {
+    slot: BVec<'b, u32>,
+    /// scratch lists of the batches of chunks and the chunks reached
+    batches: BVec<'b, u32>,
+    chunks: BVec<'b, u32>,
+    /// real lanes (without padding)
+    count: usize,
+}
+
+impl<'b> Reached<'b> {
+    /// Storage for any particle of the group whose cache is `cands`.
+    pub fn new_in(bump: &'b Bump, cands: &Candidates) -> Self {
+        let zeros = |n: usize| {
+            let mut v = BVec::with_capacity_in(n + 2 * Simd::WIDTH, bump);
+            v.resize(n + 2 * Simd::WIDTH, 0);
+            v
+        };
+        Self {
+            slot: zeros(cands.padded_len()),
+            batches: zeros(cands.batch_boxes.len()),
+            chunks: zeros(cands.chunk_boxes.len()),
+            count: 0,
+        }
+    }
+
+    /// Padded length, a whole number of SIMD batches of `L`.
+    pub fn padded_len<L: Lane>(&self) -> usize {
+        self.count.next_multiple_of(L::WIDTH)
+    }
+
+    /// The real neighbours' particle indices.
+    pub fn indices<'a>(&'a self, cands: &'a Candidates) -> impl Iterator<Item = usize> + 'a {
+        self.slot[..self.count]
+            .iter()
+            .map(|&k| cands.idx[k as usize])
+    }
+
+    /// A field of the group's cache (or any slice in cache order) for the batch at lane `c`.
+    #[inline(always)]
+    pub fn gather<L: Lane>(&self, cache_field: &[f64], c: usize) -> L {
+        L::gather(cache_field, &self.slot[c..])
+    }
+}
+
+impl Candidates<'_> {
+    /// Fills `out` with the candidates that a particle at `x` (relative to the group
+    /// centre) with smoothing length `h` reaches under `rule`, in cache order; the test is
+    /// made a SIMD batch at a time, through the periodic boundary along `periods`.
+    pub fn reach<L: Lane>(
+        &self,
+        x: [f64; 3],
+        h: f64,
+        rule: Reach,
+        periods: &[Option<(f64, f64)>; 3],
+        out: &mut Reached,
+    ) {
+        let (h_search, mutual) = match rule {
+            Reach::Own(factor) => (h * factor, false),
+            Reach::Mutual => (h, true),
+        };
+        let xa = x.map(L::splat);
+        let (zero, two) = (L::splat(0.0), L::splat(2.0));
+        let two_h = L::splat(2.0 * h_search);
+        let n_chunks = self.reachable_chunks(
+            x,
+            h_search,
+            mutual,
+            periods,
+            &mut out.batches,
+            &mut out.chunks,
+        );
+        let mut count = 0;
+        for &k in &out.chunks[..n_chunks] {
+            let chunk = &self.chunks[k as usize];
+            for c in (chunk.start..chunk.end).step_by(L::WIDTH) {
+                let d: [L; 3] = std::array::from_fn(|k| {
+                    min_image(xa[k] - L::load(&self.pos[k], c), periods[k])
+                });
+                let r2 = d[0].mul_add(d[0], d[1].mul_add(d[1], d[2] * d[2]));
+                let reach = if mutual {
+                    two_h.max(two * L::load(&self.h, c))
+                } else {
+                    two_h
+                };
+                // padding slots (zero mass) may wrap to any position: never kept
+                let keep = L::and(r2.lt(reach * reach), L::load(&self.mass, c).gt(zero));
+                count += L::compact(L::bitmask(keep), c as u32, &mut out.slot[count..]);
             }
         }
+        out.count = count;
+        let sentinel = self.sentinel() as u32;
+        out.slot[count..count.next_multiple_of(L::WIDTH)].fill(sentinel);
+    }
+
+    /// The massless slot after the last chunk, at [`FAR`].
+    fn sentinel(&self) -> usize {
+        self.idx.len() - 1
+    }
+
+    /// Separations r_a − r_b (nearest image) and masses m_b of the batch at lane `c` of a
+    /// particle's [`Reached`] list; `xa` is its position relative to the group centre.
+    #[inline(always)]
+    pub fn separations<L: Lane>(
+        &self,
+        xa: [L; 3],
+        reached: &Reached,
+        c: usize,
+        periods: &[Option<(f64, f64)>; 3],
+    ) -> ([L; 3], L) {
+        (
+            std::array::from_fn(|k| min_image(xa[k] - reached.gather(&self.pos[k], c), periods[k])),
+            reached.gather(&self.mass, c),
+        )
     }
 }

@@ -3,11 +3,12 @@
 mod common;
 use bumpalo::Bump;
 use common::*;
-use lodestar::neighbours::{gather, Search};
+use lodestar::neighbours::{gather, Reach, Reached, Search};
 use lodestar::params::Domain;
 use lodestar::particles::Particles;
 use lodestar::simulation::Simulation;
 use lodestar::tree::wrap;
+use lodestar_kernels::Simd;
 
 fn sep2(p: &Particles, d: &Domain, i: usize, j: usize) -> f64 {
     let size = d.size();
@@ -16,7 +17,9 @@ fn sep2(p: &Particles, d: &Domain, i: usize, j: usize) -> f64 {
         .sum()
 }
 
-/// Every b with r_ab < 2 max(h_a, h_b) (Mutual) or < 2h_a (Radius) is a candidate of a's group.
+/// Every b with r_ab < 2 max(h_a, h_b) (Mutual) or < 2h_a (Radius) is a candidate of a's
+/// group, and each particle's compacted list (`Candidates::reach`, SIMD and scalar) holds
+/// exactly its neighbours (pairs within 1e-9 of the boundary are not judged).
 fn check_against_brute_force(sim: &mut Simulation) {
     sim.reorder();
     sim.evaluate().unwrap();
@@ -38,7 +41,26 @@ fn check_against_brute_force(sim: &mut Simulation) {
         let mut r: Vec<usize> = radial.indices().collect();
         m.sort_unstable();
         r.sort_unstable();
+        let periods = mutual.periods(&d, node.half(), 2.0 * node.hmax.max(mutual.hmax()));
+        let mut reached = Reached::new_in(&bump, &mutual);
+        let mut compacted = |a: usize, rule: Reach, simd: bool| {
+            let xa = mutual.relative(p, &d, a);
+            if simd {
+                mutual.reach::<Simd>(xa, p.h[a], rule, &periods, &mut reached);
+            } else {
+                mutual.reach::<f64>(xa, p.h[a], rule, &periods, &mut reached);
+            }
+            let mut list: Vec<usize> = reached.indices(&mutual).collect();
+            list.sort_unstable();
+            list
+        };
         for a in node.start..node.end {
+            let lists = [
+                (compacted(a, Reach::Mutual, true), true),
+                (compacted(a, Reach::Mutual, false), true),
+                (compacted(a, Reach::Own(1.0), true), false),
+                (compacted(a, Reach::Own(1.0), false), false),
+            ];
             for b in 0..p.len() {
                 let s2 = sep2(p, &d, a, b);
                 if s2 < (2.0 * p.h[a].max(p.h[b])).powi(2) {
@@ -47,6 +69,17 @@ fn check_against_brute_force(sim: &mut Simulation) {
                 }
                 if s2 < (2.0 * p.h[a]).powi(2) {
                     assert!(r.binary_search(&b).is_ok(), "gather pair ({a},{b}) missing");
+                }
+                for (list, mutual) in &lists {
+                    let reach = 2.0 * if *mutual { p.h[a].max(p.h[b]) } else { p.h[a] };
+                    if (s2 / (reach * reach) - 1.0).abs() < 1e-9 {
+                        continue;
+                    }
+                    assert_eq!(
+                        list.binary_search(&b).is_ok(),
+                        s2 < reach * reach,
+                        "compacted list of {a} (mutual {mutual}) wrong about {b}"
+                    );
                 }
             }
         }

@@ -42,6 +42,13 @@ pub trait Lane:
     fn bitmask(mask: Self::Mask) -> u32;
     /// Sum over lanes, in a fixed order (results never depend on threads).
     fn sum(self) -> f64;
+    /// `s[idx[0]], …, s[idx[WIDTH − 1]]` (`idx.len() >= WIDTH`; panics if an index is out
+    /// of bounds).
+    fn gather(s: &[f64], idx: &[u32]) -> Self;
+    /// Writes `base + k` for every lane k set in `bits` (lane 0 in bit 0), in order, to the
+    /// front of `out` (`out.len() >= WIDTH`; the slots after them are overwritten too), and
+    /// returns how many: stream compaction of the lanes a mask keeps.
+    fn compact(bits: u32, base: u32, out: &mut [u32]) -> usize;
 }
 
 impl Lane for f64 {
@@ -108,6 +115,15 @@ impl Lane for f64 {
     fn sum(self) -> f64 {
         self
     }
+    #[inline(always)]
+    fn gather(s: &[f64], idx: &[u32]) -> Self {
+        s[idx[0] as usize]
+    }
+    #[inline(always)]
+    fn compact(bits: u32, base: u32, out: &mut [u32]) -> usize {
+        out[0] = base;
+        (bits & 1) as usize
+    }
 }
 
 impl Lane for f64x8 {
@@ -167,6 +183,76 @@ impl Lane for f64x8 {
     fn sum(self) -> f64 {
         let a = self.to_array();
         ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]))
+    }
+    #[inline(always)]
+    fn gather(s: &[f64], idx: &[u32]) -> Self {
+        let idx: &[u32; 8] = idx[..8].try_into().expect("8 indices");
+        f64x8::from(avx512::gather(s, idx))
+    }
+    #[inline(always)]
+    fn compact(bits: u32, base: u32, out: &mut [u32]) -> usize {
+        let out: &mut [u32; 8] = (&mut out[..8]).try_into().expect("8 slots");
+        avx512::compact(bits as u8, base, out);
+        bits.count_ones() as usize
+    }
+}
+
+/// The gather and the stream compaction of [`f64x8`], which `wide` does not provide: AVX-512
+/// instructions where the build targets them, plain loops elsewhere (the same results).
+mod avx512 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    #[inline(always)]
+    pub fn gather(s: &[f64], idx: &[u32; 8]) -> [f64; 8] {
+        use core::arch::x86_64::*;
+        let len = u32::try_from(s.len()).unwrap_or(u32::MAX);
+        // SAFETY: AVX-512F is enabled at compile time (cfg above); `idx` holds 8 u32 (256
+        // bits, unaligned load); every index is checked below `s.len()` before the gather
+        // reads s[idx[k]] (scale 8 bytes = one f64).
+        unsafe {
+            let vi = _mm256_loadu_si256(idx.as_ptr().cast());
+            let out_of_bounds = _mm512_cmpge_epu64_mask(
+                _mm512_cvtepu32_epi64(vi),
+                _mm512_set1_epi64(i64::from(len)),
+            );
+            assert!(out_of_bounds == 0, "gather index out of bounds");
+            let g = _mm512_i32gather_pd::<8>(vi, s.as_ptr().cast());
+            let mut out = [0.0; 8];
+            _mm512_storeu_pd(out.as_mut_ptr(), g);
+            out
+        }
+    }
+
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+    #[inline(always)]
+    pub fn gather(s: &[f64], idx: &[u32; 8]) -> [f64; 8] {
+        idx.map(|i| s[i as usize])
+    }
+
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    #[inline(always)]
+    pub fn compact(bits: u8, base: u32, out: &mut [u32; 8]) {
+        use core::arch::x86_64::*;
+        // SAFETY: AVX-512F is enabled at compile time (cfg above); the store writes the
+        // low 256 bits (8 u32) into `out`, which holds exactly 8.
+        unsafe {
+            let lanes = _mm512_add_epi32(
+                _mm512_set1_epi32(base as i32),
+                _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
+            );
+            let kept = _mm512_maskz_compress_epi32(u16::from(bits), lanes);
+            _mm256_storeu_si256(out.as_mut_ptr().cast(), _mm512_castsi512_si256(kept));
+        }
+    }
+
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+    #[inline(always)]
+    pub fn compact(bits: u8, base: u32, out: &mut [u32; 8]) {
+        // branchless: every slot is written, the count advances only on kept lanes
+        let mut n = 0;
+        for k in 0..8 {
+            out[n.min(7)] = base + k as u32;
+            n += usize::from(bits >> k & 1 == 1);
+        }
     }
 }
 
