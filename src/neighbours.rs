@@ -2,7 +2,7 @@
 //! list, kept from the density pass for the force pass of the same evaluation; from it
 //! [`Candidates::build`] fills a contiguous SoA cache in a bump arena reset per group:
 //! positions relative to the group centre, shifted to the nearest periodic image, in chunks
-//! (one per source leaf) padded to whole SIMD batches with massless far-away dummies.
+//! (one per source node of at most CHUNK_SIZE particles) padded to whole SIMD batches with massless far-away dummies.
 
 use crate::params::Domain;
 use crate::particles::{Active, Particles};
@@ -13,6 +13,11 @@ use lodestar_kernels::{min_image, Lane, Simd};
 
 /// Position given to padding lanes: every kernel of a real particle is zero there.
 const FAR: f64 = 1e30;
+/// Candidates come in chunks, one per tree node of at most this many particles (leaves,
+/// or the nodes above them): the granularity of the box tests in [`Candidates::reach`].
+/// Measured on the 10⁶ lattice (hydro, 2 threads, medians of 3): 8 (the leaves): 1.03e6
+/// updates/s, 16: 1.10e6, 32: 1.14e6, 64: 1.08e6.
+pub const CHUNK_SIZE: usize = 32;
 
 /// Which pairs a loop needs.
 #[derive(Clone, Copy, Debug)]
@@ -24,11 +29,11 @@ pub enum Search {
     Mutual { margin: f64 },
 }
 
-/// The candidates of one group, as particle indices in runs of one source leaf each.
+/// The candidates of one group, as particle indices in runs of one source node (a chunk) each.
 #[derive(Clone, Debug, Default)]
 pub struct CandidateList {
     pub idx: Vec<usize>,
-    /// end of each source leaf's run in `idx`
+    /// end of each chunk's run in `idx`
     pub run_ends: Vec<usize>,
 }
 
@@ -57,7 +62,7 @@ pub fn find(
             node = n.next;
             continue;
         }
-        if !n.leaf {
+        if !n.leaf && n.end - n.start > CHUNK_SIZE {
             node += 1;
             continue;
         }
@@ -85,7 +90,7 @@ pub fn find(
     list
 }
 
-/// A run of candidates from one source leaf, padded to whole SIMD batches, with its box
+/// A run of candidates from one source node, padded to whole SIMD batches, with its box
 /// (relative to the group centre) so a loop can skip it for particles it cannot reach
 /// ([`Candidates::for_each_reachable`]).
 #[derive(Clone, Copy, Debug)]
