@@ -94,8 +94,8 @@ struct ForceOut {
 /// Counts of one force pass.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ForceStats {
-    /// pair lanes evaluated: every (a, b) of the candidate chunks a reaches, padding
-    /// included (the work of the pass; the neighbours proper are fewer)
+    /// pair lanes evaluated: the neighbours of each particle with r_ab < 2 max(h_a, h_b),
+    /// padded to whole SIMD batches (the work of the pass)
     pub pairs: u64,
 }
 
