@@ -46,6 +46,7 @@ fn hydro_side<L: Lane>() -> HydroSide<L> {
     HydroSide {
         p_term: L::splat(0.7),
         omega_inv: L::splat(1.0),
+        omega_rho_inv: L::splat(1.0),
         rho: L::splat(1.0),
         pressure: L::splat(0.7),
         alpha: L::splat(1.0),

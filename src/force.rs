@@ -23,6 +23,7 @@ struct Thermo {
     c_sound: Vec<f64>,
     p_term: Vec<f64>,
     omega_inv: Vec<f64>,
+    omega_rho_inv: Vec<f64>,
     h_inv: Vec<f64>,
 }
 
@@ -42,6 +43,7 @@ fn thermo(parts: &Particles, prm: &RunParams) -> Thermo {
             pressure[i] / (parts.omega[i] * parts.rho[i] * parts.rho[i])
         }),
         omega_inv: per_particle(n, &|i| 1.0 / parts.omega[i]),
+        omega_rho_inv: per_particle(n, &|i| 1.0 / (parts.omega[i] * parts.rho[i])),
         h_inv: per_particle(n, &|i| 1.0 / parts.h[i]),
         pressure,
     }
@@ -241,6 +243,7 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
     let hydro = HydroSide {
         p_term: field(&th.p_term),
         omega_inv: field(&th.omega_inv),
+        omega_rho_inv: field(&th.omega_rho_inv),
         rho: field(&parts.rho),
         pressure: field(&th.pressure),
         alpha: field(&parts.alpha),
@@ -286,6 +289,7 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
             let a_side = HydroSide {
                 p_term: L::splat(th.p_term[i]),
                 omega_inv: L::splat(th.omega_inv[i]),
+                omega_rho_inv: L::splat(th.omega_rho_inv[i]),
                 rho: L::splat(parts.rho[i]),
                 pressure: L::splat(th.pressure[i]),
                 alpha: L::splat(parts.alpha[i]),
@@ -329,6 +333,7 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
                 let b_side = HydroSide {
                     p_term: gather(hydro.p_term, c),
                     omega_inv: gather(hydro.omega_inv, c),
+                    omega_rho_inv: gather(hydro.omega_rho_inv, c),
                     rho: gather(hydro.rho, c),
                     pressure: gather(hydro.pressure, c),
                     alpha: gather(hydro.alpha, c),

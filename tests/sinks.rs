@@ -279,6 +279,7 @@ fn a_sink_between_two_particles_switches_off_their_pressure_force() {
         HydroSide {
             p_term: pr / (p.omega[i] * p.rho[i] * p.rho[i]),
             omega_inv: 1.0 / p.omega[i],
+            omega_rho_inv: 1.0 / (p.omega[i] * p.rho[i]),
             rho: p.rho[i],
             pressure: pr,
             alpha: p.alpha[i],

@@ -161,6 +161,8 @@ pub struct HydroSide<L> {
     pub p_term: L,
     /// 1/Ω
     pub omega_inv: L,
+    /// 1/(Ω ρ), the conductivity's kernel factor
+    pub omega_rho_inv: L,
     pub rho: L,
     pub pressure: L,
     /// viscosity parameter α
@@ -216,11 +218,12 @@ pub fn hydro_pair<L: Lane>(
     let f_pressure = a.p_term.mul_add(k.grad_a, b.p_term * k.grad_b);
     // viscosity, w < 0 only: Π = ᾱ w (2w − v̄_s)/ρ̄, F̄ = ½ [F_a/Ω_a + F_b/Ω_b]
     let grad_mean = half * k.grad_a.mul_add(a.omega_inv, k.grad_b * b.omega_inv);
-    let rho_mean = half * (a.rho + b.rho);
+    // one division for 1/ρ̄, shared with the resistivity of `mhd_pair` (the same expression)
+    let rho_mean_inv = L::splat(1.0) / (half * (a.rho + b.rho));
     let alpha_mean = half * (a.alpha + b.alpha);
     let pi_visc = L::select(
         w.lt(zero),
-        alpha_mean * w * (L::splat(2.0) * w - v_sig) / rho_mean,
+        alpha_mean * w * (L::splat(2.0) * w - v_sig) * rho_mean_inv,
         zero,
     );
     let f_total = mb_force * pi_visc.mul_add(grad_mean, f_pressure);
@@ -232,9 +235,11 @@ pub fn hydro_pair<L: Lane>(
         let v_sig_u = if diss.conductivity_vsig_w {
             w.abs()
         } else {
-            ((a.pressure - b.pressure).abs() / rho_mean).sqrt()
+            ((a.pressure - b.pressure).abs() * rho_mean_inv).sqrt()
         };
-        let grad_rho = half * (k.grad_a * a.omega_inv / a.rho + k.grad_b * b.omega_inv / b.rho);
+        let grad_rho = half
+            * k.grad_a
+                .mul_add(a.omega_rho_inv, k.grad_b * b.omega_rho_inv);
         du += mb * L::splat(diss.alpha_u) * v_sig_u * (a.u - b.u) * grad_rho;
     }
     acc.du += du;

@@ -170,10 +170,13 @@ pub fn mhd_pair<L: Lane>(
     // du_a += −½ m_b η_ab |B_a − B_b|², with η_ab ≤ 0
     let eta = match terms.resistivity {
         ResistivitySignal::Fast => {
-            let rho_mean = half * (a.rho + b.rho);
+            // 1/ρ̄ as `hydro_pair` computes it, so that the two share one division
+            let rho_mean_inv = L::splat(1.0) / (half * (a.rho + b.rho));
             let grad_mean = half * k.grad_a.mul_add(a.omega_inv, k.grad_b * b.omega_inv);
-            half * (a.alpha_b + b.alpha_b) * (v_sig + L::splat(2.0) * w.abs()) * grad_mean
-                / (rho_mean * rho_mean)
+            half * (a.alpha_b + b.alpha_b)
+                * (v_sig + L::splat(2.0) * w.abs())
+                * grad_mean
+                * (rho_mean_inv * rho_mean_inv)
         }
         ResistivitySignal::VCrossR => {
             let c = [
