@@ -187,19 +187,20 @@ impl Lane for f64x8 {
     #[inline(always)]
     fn gather(s: &[f64], idx: &[u32]) -> Self {
         let idx: &[u32; 8] = idx[..8].try_into().expect("8 indices");
-        f64x8::from(avx512::gather(s, idx))
+        f64x8::from(batch_ops::gather(s, idx))
     }
     #[inline(always)]
     fn compact(bits: u32, base: u32, out: &mut [u32]) -> usize {
         let out: &mut [u32; 8] = (&mut out[..8]).try_into().expect("8 slots");
-        avx512::compact(bits as u8, base, out);
+        batch_ops::compact(bits as u8, base, out);
         bits.count_ones() as usize
     }
 }
 
 /// The gather and the stream compaction of [`f64x8`], which `wide` does not provide: AVX-512
-/// instructions where the build targets them, plain loops elsewhere (the same results).
-mod avx512 {
+/// instructions where the build targets them, AVX2 gathers and a table of kept lanes where it
+/// targets AVX2, plain loops elsewhere (the same results).
+mod batch_ops {
     #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
     #[inline(always)]
     pub fn gather(s: &[f64], idx: &[u32; 8]) -> [f64; 8] {
@@ -222,7 +223,38 @@ mod avx512 {
         }
     }
 
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        not(target_feature = "avx512f")
+    ))]
+    #[inline(always)]
+    pub fn gather(s: &[f64], idx: &[u32; 8]) -> [f64; 8] {
+        use core::arch::x86_64::*;
+        assert!(
+            idx.iter().all(|&i| (i as usize) < s.len()),
+            "gather index out of bounds"
+        );
+        // SAFETY: AVX2 is enabled at compile time (cfg above); `idx` holds 8 u32, read as two
+        // unaligned 128-bit halves; every index was checked below `s.len()` above, so each
+        // gather reads s[idx[k]] only (scale 8 bytes = one f64); `out` holds 8 f64.
+        unsafe {
+            let lo = _mm_loadu_si128(idx.as_ptr().cast());
+            let hi = _mm_loadu_si128(idx.as_ptr().add(4).cast());
+            let mut out = [0.0; 8];
+            _mm256_storeu_pd(out.as_mut_ptr(), _mm256_i32gather_pd::<8>(s.as_ptr(), lo));
+            _mm256_storeu_pd(
+                out.as_mut_ptr().add(4),
+                _mm256_i32gather_pd::<8>(s.as_ptr(), hi),
+            );
+            out
+        }
+    }
+
+    #[cfg(not(all(
+        target_arch = "x86_64",
+        any(target_feature = "avx2", target_feature = "avx512f")
+    )))]
     #[inline(always)]
     pub fn gather(s: &[f64], idx: &[u32; 8]) -> [f64; 8] {
         idx.map(|i| s[i as usize])
@@ -247,13 +279,31 @@ mod avx512 {
     #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
     #[inline(always)]
     pub fn compact(bits: u8, base: u32, out: &mut [u32; 8]) {
-        // branchless: every slot is written, the count advances only on kept lanes
-        let mut n = 0;
+        // branchless: the table row of the mask lists its kept lanes (a vector add and store)
+        let kept = &KEPT_LANES[usize::from(bits)];
         for k in 0..8 {
-            out[n.min(7)] = base + k as u32;
-            n += usize::from(bits >> k & 1 == 1);
+            out[k] = base + kept[k];
         }
     }
+
+    /// For every 8-bit mask, the lanes it keeps in order, then zeros.
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+    static KEPT_LANES: [[u32; 8]; 256] = {
+        let mut table = [[0u32; 8]; 256];
+        let mut bits = 0;
+        while bits < 256 {
+            let (mut k, mut n) = (0, 0);
+            while k < 8 {
+                if bits >> k & 1 == 1 {
+                    table[bits][n] = k as u32;
+                    n += 1;
+                }
+                k += 1;
+            }
+            bits += 1;
+        }
+        table
+    };
 }
 
 /// The SIMD batch type used by the production loops.
@@ -266,5 +316,50 @@ pub fn min_image<L: Lane>(d: L, period: Option<(f64, f64)>) -> L {
     match period {
         Some((size, inv_size)) => d - L::splat(size) * (d * L::splat(inv_size)).round(),
         None => d,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every one of the 256 masks compacts to the kept lanes in order, on both
+    /// instantiations (AVX-512 or the plain loop, whichever this build compiled).
+    #[test]
+    fn compact_keeps_the_masked_lanes_in_order() {
+        for bits in 0u32..256 {
+            let kept: Vec<u32> = (0..8)
+                .filter(|k| bits >> k & 1 == 1)
+                .map(|k| 40 + k)
+                .collect();
+            let mut out = [u32::MAX; 8];
+            let n = <Simd as Lane>::compact(bits, 40, &mut out);
+            assert_eq!(&out[..n], &kept[..], "mask {bits:08b}");
+            let mut scalar = Vec::new();
+            for k in 0..8 {
+                let mut one = [u32::MAX];
+                let n = <f64 as Lane>::compact(bits >> k, 40 + k, &mut one);
+                scalar.extend_from_slice(&one[..n]);
+            }
+            assert_eq!(scalar, kept, "mask {bits:08b}, scalar");
+        }
+    }
+
+    #[test]
+    fn gather_reads_the_indexed_values() {
+        let s: Vec<f64> = (0..20).map(|i| 0.5 * i as f64).collect();
+        let idx = [19, 0, 3, 3, 7, 12, 1, 18];
+        let g = <Simd as Lane>::gather(&s, &idx);
+        for (k, &i) in idx.iter().enumerate() {
+            assert_eq!(g.to_array()[k], s[i as usize]);
+            assert_eq!(<f64 as Lane>::gather(&s, &idx[k..]), s[i as usize]);
+        }
+    }
+
+    #[test]
+    #[should_panic]
+    fn gather_out_of_bounds_panics() {
+        let s = [1.0; 8];
+        <Simd as Lane>::gather(&s, &[0, 1, 2, 3, 4, 5, 6, 8]);
     }
 }
