@@ -2,7 +2,9 @@
 //! list, kept from the density pass for the force pass of the same evaluation; from it
 //! [`Candidates::build`] fills a contiguous SoA cache in a bump arena reset per group:
 //! positions relative to the group centre, shifted to the nearest periodic image, in chunks
-//! (one per source node of at most CHUNK_SIZE particles) padded to whole SIMD batches with massless far-away dummies.
+//! (one per source node of at most [`CHUNK_SIZE`] particles) padded to whole SIMD batches
+//! with massless far-away dummies. From the cache, [`Candidates::reach`] compacts each
+//! particle's own neighbour list ([`Reached`]), over which the pair loops run.
 
 use crate::params::Domain;
 use crate::particles::{Active, Particles};
@@ -90,17 +92,36 @@ pub fn find(
     list
 }
 
-/// A run of candidates from one source node, padded to whole SIMD batches, with its box
-/// (relative to the group centre) so a loop can skip it for particles it cannot reach
-/// ([`Candidates::for_each_reachable`]).
+/// A run of candidates from one source node: its range in the padded cache, a whole number
+/// of SIMD batches (its box is in `Candidates::chunk_boxes`).
 #[derive(Clone, Copy, Debug)]
 pub struct Chunk {
-    /// range in the padded cache
     pub start: usize,
     pub end: usize,
-    pub lo: [f64; 3],
-    pub hi: [f64; 3],
-    pub hmax: f64,
+}
+
+/// The bounding box (relative to the group centre) and h_max of some candidates.
+#[derive(Clone, Copy)]
+struct Bounds {
+    lo: [f64; 3],
+    hi: [f64; 3],
+    hmax: f64,
+}
+
+impl Bounds {
+    const EMPTY: Bounds = Bounds {
+        lo: [f64::INFINITY; 3],
+        hi: [f64::NEG_INFINITY; 3],
+        hmax: 0.0,
+    };
+
+    fn add(&mut self, other: &Bounds) {
+        for d in 0..3 {
+            self.lo[d] = self.lo[d].min(other.lo[d]);
+            self.hi[d] = self.hi[d].max(other.hi[d]);
+        }
+        self.hmax = self.hmax.max(other.hmax);
+    }
 }
 
 pub struct Candidates<'b> {
@@ -120,20 +141,9 @@ pub struct Candidates<'b> {
     batch_boxes: Boxes<'b>,
     /// the group's centre
     pub centre: [f64; 3],
-    /// real candidates (without padding)
-    count: usize,
 }
 
 impl<'b> Candidates<'b> {
-    /// Real candidates (without padding).
-    pub fn len(&self) -> usize {
-        self.count
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.count == 0
-    }
-
     /// Copies one per-particle field into cache order. Padding and sentinel slots repeat a
     /// real particle's value: finite, and multiplied by their zero mass.
     pub fn field(&self, bump: &'b Bump, src: &[f64]) -> &'b [f64] {
@@ -174,7 +184,7 @@ impl<'b> Candidates<'b> {
 
     /// Largest smoothing length among the candidates.
     pub fn hmax(&self) -> f64 {
-        self.chunks.iter().map(|c| c.hmax).fold(0.0, f64::max)
+        self.chunk_boxes.hmax.iter().copied().fold(0.0, f64::max)
     }
 
     /// Position of particle `i` relative to the group centre (nearest image).
@@ -250,17 +260,13 @@ impl<'b> Candidates<'b> {
             chunk_boxes: Boxes::new_in(bump, list.run_ends.len()),
             batch_boxes: Boxes::new_in(bump, list.run_ends.len().div_ceil(Simd::WIDTH)),
             centre: gc,
-            count: list.idx.len(),
         };
         let mut run_start = 0;
+        // the box around the current batch of consecutive chunks
+        let mut batch = Bounds::EMPTY;
         for &run_end in &list.run_ends {
-            let mut chunk = Chunk {
-                start: c.idx.len(),
-                end: 0,
-                lo: [f64::INFINITY; 3],
-                hi: [f64::NEG_INFINITY; 3],
-                hmax: 0.0,
-            };
+            let start = c.idx.len();
+            let mut chunk = Bounds::EMPTY;
             for &j in &list.idx[run_start..run_end] {
                 c.idx.push(j);
                 c.h.push(parts.h[j]);
@@ -274,7 +280,7 @@ impl<'b> Candidates<'b> {
                 chunk.hmax = chunk.hmax.max(parts.h[j]);
             }
             let last = list.idx[run_end - 1];
-            while !(c.idx.len() - chunk.start).is_multiple_of(Simd::WIDTH) {
+            while !(c.idx.len() - start).is_multiple_of(Simd::WIDTH) {
                 c.idx.push(last);
                 c.h.push(0.0);
                 c.mass.push(0.0);
@@ -282,9 +288,16 @@ impl<'b> Candidates<'b> {
                     c.pos[d].push(FAR);
                 }
             }
-            chunk.end = c.idx.len();
-            c.chunk_boxes.push(chunk.lo, chunk.hi, chunk.hmax);
-            c.chunks.push(chunk);
+            c.chunks.push(Chunk {
+                start,
+                end: c.idx.len(),
+            });
+            c.chunk_boxes.push(&chunk);
+            batch.add(&chunk);
+            if c.chunks.len().is_multiple_of(Simd::WIDTH) || c.chunks.len() == list.run_ends.len() {
+                c.batch_boxes.push(&batch);
+                batch = Bounds::EMPTY;
+            }
             run_start = run_end;
         }
         // the sentinel slot that pads a particle's compacted list (`Reached`)
@@ -295,17 +308,6 @@ impl<'b> Candidates<'b> {
             c.pos[d].push(FAR);
         }
         c.chunk_boxes.pad();
-        for batch in c.chunks.chunks(Simd::WIDTH) {
-            let (mut lo, mut hi, mut hmax) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3], 0.0f64);
-            for chunk in batch {
-                for d in 0..3 {
-                    lo[d] = lo[d].min(chunk.lo[d]);
-                    hi[d] = hi[d].max(chunk.hi[d]);
-                }
-                hmax = hmax.max(chunk.hmax);
-            }
-            c.batch_boxes.push(lo, hi, hmax);
-        }
         c.batch_boxes.pad();
         c
     }
@@ -364,12 +366,12 @@ impl<'b> Boxes<'b> {
         self.hmax.len()
     }
 
-    fn push(&mut self, lo: [f64; 3], hi: [f64; 3], hmax: f64) {
+    fn push(&mut self, b: &Bounds) {
         for d in 0..3 {
-            self.centre[d].push(0.5 * (lo[d] + hi[d]));
-            self.half[d].push(0.5 * (hi[d] - lo[d]));
+            self.centre[d].push(0.5 * (b.lo[d] + b.hi[d]));
+            self.half[d].push(0.5 * (b.hi[d] - b.lo[d]));
         }
-        self.hmax.push(hmax);
+        self.hmax.push(b.hmax);
     }
 
     /// Pads to whole SIMD batches: a negative-infinite half-width puts a box infinitely far
@@ -423,8 +425,8 @@ pub enum Reach {
 }
 
 /// The candidates one particle reaches, compacted out of a group's cache so that its pair
-/// loops evaluate its neighbours only instead of whole leaf chunks (on a uniform
-/// distribution a fifth of the chunk lanes are neighbours): their cache slots, padded to
+/// loops evaluate its neighbours only instead of whole chunks (on the uniform lattice about
+/// a third of the chunk lanes a particle reaches are neighbours): their cache slots, padded to
 /// whole SIMD batches with the cache's massless sentinel slot. The loops gather each field
 /// of b by slot ([`Candidates::separations`], [`Reached::gather`]). One per group, refilled
 /// for each particle, its storage sized once for the whole cache.
