@@ -40,8 +40,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Times `repeats` density + force evaluations per kernel path (medians); `mhd` adds the
-/// field (the density time then includes the field pass), `gravity` self-gravity (minimum
-/// image in the periodic box).
+/// field (its gradient comes out of the force pass), `gravity` self-gravity (minimum image
+/// in the periodic box).
 pub fn run(
     n: usize,
     mhd: bool,

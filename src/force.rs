@@ -1,12 +1,13 @@
 //! The force pass: grad-h pressure force and pdV work, artificial viscosity and
 //! conductivity (spec equations.md §3, §6.1, §6.3), the Morris & Monaghan (1997) switch,
 //! and in MHD runs every magnetic term (§4–7: Lorentz force with the Børve correction,
-//! induction in either formalism, cleaning, resistivity) and dψ/dt. Gather form over
+//! induction in either formalism, cleaning, resistivity), dψ/dt, and from the field
+//! gradient ∇·B, ∇×B and the switch α_B for the next evaluation. Gather form over
 //! r_ab < 2 max(h_a, h_b): each particle sums every pair itself, so the pairwise terms are
 //! antisymmetric to round-off and no thread writes another's slot.
 
 use crate::eos::{evolves_u, pressure_sound_speed};
-use crate::magnetic::{cleaning_speed, magnetosonic_speed, psi_of};
+use crate::magnetic::{cleaning_speed, magnetosonic_speed, psi_of, FieldDerivatives};
 use crate::neighbours::{map_groups, CandidateList, Candidates, Reach, Reached};
 use crate::params::{Domain, Formalism, MhdParams, PsiForm, RunParams};
 use crate::particles::{Active, Particles};
@@ -21,10 +22,11 @@ use rayon::prelude::*;
 struct Thermo {
     pressure: Vec<f64>,
     c_sound: Vec<f64>,
-    p_term: Vec<f64>,
+    rho_inv: Vec<f64>,
     omega_inv: Vec<f64>,
-    omega_rho_inv: Vec<f64>,
     h_inv: Vec<f64>,
+    /// ψ itself (not ψ/c_h) in MHD runs with cleaning, else zero
+    psi: Vec<f64>,
 }
 
 fn per_particle(n: usize, g: &(dyn Fn(usize) -> f64 + Sync)) -> Vec<f64> {
@@ -37,50 +39,126 @@ fn thermo(parts: &Particles, prm: &RunParams) -> Thermo {
         .into_par_iter()
         .map(|i| pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i]))
         .unzip();
+    let psi = match &prm.mhd {
+        Some(mhd) if mhd.cleaning => per_particle(n, &|i| psi_of(parts, i, c_sound[i], mhd)),
+        _ => vec![0.0; n],
+    };
     Thermo {
-        c_sound,
-        p_term: per_particle(n, &|i| {
-            pressure[i] / (parts.omega[i] * parts.rho[i] * parts.rho[i])
-        }),
+        rho_inv: per_particle(n, &|i| 1.0 / parts.rho[i]),
         omega_inv: per_particle(n, &|i| 1.0 / parts.omega[i]),
-        omega_rho_inv: per_particle(n, &|i| 1.0 / (parts.omega[i] * parts.rho[i])),
         h_inv: per_particle(n, &|i| 1.0 / parts.h[i]),
         pressure,
+        c_sound,
+        psi,
     }
 }
 
-/// Per-particle magnetic values every pair needs (the fields of [`MhdSide`]).
-struct Magnetic {
-    omega_rho2_inv: Vec<f64>,
-    aniso: Vec<f64>,
-    pmag_term: Vec<f64>,
-    psi_term: Vec<f64>,
-    cw2: Vec<f64>,
-    four_c2_rho_inv: Vec<f64>,
+/// The per-particle values that the pair terms are formed from, as slices over the
+/// particles or over a group's cache in the same layout.
+#[derive(Clone, Copy)]
+struct PairState<'s> {
+    vel: [&'s [f64]; 3],
+    h_inv: &'s [f64],
+    rho: &'s [f64],
+    rho_inv: &'s [f64],
+    omega_inv: &'s [f64],
+    pressure: &'s [f64],
+    alpha: &'s [f64],
+    u: &'s [f64],
+    c_sound: &'s [f64],
+    field: Option<FieldState<'s>>,
 }
 
-fn magnetic(parts: &Particles, th: &Thermo, mhd: &MhdParams) -> Magnetic {
-    let n = parts.len();
-    let rho2 = |i: usize| parts.rho[i] * parts.rho[i];
-    let omega_rho2_inv = per_particle(n, &|i| th.omega_inv[i] / rho2(i));
-    Magnetic {
-        aniso: match mhd.formalism {
-            Formalism::AverageH => per_particle(n, &|i| 1.0 / rho2(i)),
-            Formalism::Standard => omega_rho2_inv.clone(),
-        },
-        pmag_term: per_particle(n, &|i| 0.5 * parts.b2(i) * omega_rho2_inv[i]),
-        psi_term: per_particle(n, &|i| {
-            if mhd.cleaning {
-                psi_of(parts, i, th.c_sound[i], mhd) * omega_rho2_inv[i]
-            } else {
-                0.0
-            }
-        }),
-        cw2: per_particle(n, &|i| {
-            magnetosonic_speed(th.c_sound[i], parts.b2(i), parts.rho[i]).powi(2)
-        }),
-        four_c2_rho_inv: per_particle(n, &|i| 4.0 * th.c_sound[i].powi(2) / parts.rho[i]),
-        omega_rho2_inv,
+/// B, ψ (itself) and α_B, in MHD runs.
+#[derive(Clone, Copy)]
+struct FieldState<'s> {
+    b: [&'s [f64]; 3],
+    psi: &'s [f64],
+    alpha_b: &'s [f64],
+}
+
+/// One particle's side of a pair, or a SIMD batch of neighbours' sides.
+struct Side<L> {
+    vel: [L; 3],
+    h_inv: L,
+    c_sound: L,
+    hydro: HydroSide<L>,
+    mhd: Option<MhdSide<L>>,
+}
+
+impl<'s> PairState<'s> {
+    fn of(parts: &'s Particles, th: &'s Thermo, mhd: bool) -> Self {
+        Self {
+            vel: std::array::from_fn(|d| &parts.vel[d][..]),
+            h_inv: &th.h_inv,
+            rho: &parts.rho,
+            rho_inv: &th.rho_inv,
+            omega_inv: &th.omega_inv,
+            pressure: &th.pressure,
+            alpha: &parts.alpha,
+            u: &parts.u,
+            c_sound: &th.c_sound,
+            field: mhd.then(|| FieldState {
+                b: std::array::from_fn(|d| &parts.bfield[d][..]),
+                psi: &th.psi,
+                alpha_b: &parts.alpha_b,
+            }),
+        }
+    }
+
+    /// The same values copied into a group's cache order.
+    fn cached<'b>(&self, bump: &'b Bump, cands: &Candidates<'b>) -> PairState<'b> {
+        let f = |src: &[f64]| cands.field(bump, src);
+        PairState {
+            vel: self.vel.map(f),
+            h_inv: f(self.h_inv),
+            rho: f(self.rho),
+            rho_inv: f(self.rho_inv),
+            omega_inv: f(self.omega_inv),
+            pressure: f(self.pressure),
+            alpha: f(self.alpha),
+            u: f(self.u),
+            c_sound: f(self.c_sound),
+            field: self.field.map(|m| FieldState {
+                b: m.b.map(f),
+                psi: f(m.psi),
+                alpha_b: f(m.alpha_b),
+            }),
+        }
+    }
+
+    /// The side read by `load`: a broadcast of one particle, or a gather of a batch.
+    #[inline(always)]
+    fn side<L: Lane>(&self, load: impl Fn(&[f64]) -> L, formalism: Formalism) -> Side<L> {
+        let rho_inv = load(self.rho_inv);
+        let c_sound = load(self.c_sound);
+        let hydro = HydroSide::new(
+            load(self.rho),
+            rho_inv,
+            load(self.omega_inv),
+            load(self.pressure),
+            load(self.alpha),
+            load(self.u),
+        );
+        let mhd = self.field.map(|m| {
+            let b = m.b.map(&load);
+            MhdSide::new(
+                &hydro,
+                rho_inv,
+                c_sound,
+                b,
+                load(m.psi),
+                load(m.alpha_b),
+                formalism,
+            )
+        });
+        Side {
+            vel: self.vel.map(&load),
+            h_inv: load(self.h_inv),
+            c_sound,
+            hydro,
+            mhd,
+        }
     }
 }
 
@@ -91,6 +169,7 @@ struct ForceOut {
     du: f64,
     dbrho: [f64; 3],
     divb_sym: f64,
+    field: FieldDerivatives,
 }
 
 /// Counts of one force pass.
@@ -113,7 +192,6 @@ pub fn compute_forces<L: Lane>(
     active: Active,
 ) -> ForceStats {
     let th = thermo(parts, prm);
-    let mag = prm.mhd.as_ref().map(|m| (magnetic(parts, &th, m), m));
     let diss = Dissipation {
         alpha_u: if evolves_u(&prm.eos) {
             prm.conductivity.alpha_u
@@ -124,18 +202,18 @@ pub fn compute_forces<L: Lane>(
     };
     let groups: Vec<Option<(Vec<ForceOut>, u64)>> = {
         let parts = &*parts;
-        let mag = mag.as_ref().map(|(m, p)| {
+        let mag = prm.mhd.as_ref().map(|p| {
             let terms = MhdTerms {
                 formalism: p.formalism,
                 chi: p.chi,
                 resistivity: p.resistivity_signal,
             };
-            (m, terms)
+            (terms, p)
         });
         let ctx = GroupCtx {
             parts,
             th: &th,
-            mag: mag.as_ref().map(|(m, t)| (*m, t)),
+            mag: mag.as_ref().map(|(t, p)| (t, *p)),
             tree,
             domain,
             diss: &diss,
@@ -169,6 +247,11 @@ pub fn compute_forces<L: Lane>(
                     parts.dbrho[d][i] = o.dbrho[d];
                 }
                 parts.divb_sym[i] = o.divb_sym;
+                parts.divb[i] = o.field.divb;
+                parts.alpha_b[i] = o.field.alpha_b;
+                for d in 0..3 {
+                    parts.curlb[d][i] = o.field.curlb[d];
+                }
             }
         }
     }
@@ -213,7 +296,7 @@ pub fn compute_forces<L: Lane>(
 struct GroupCtx<'a> {
     parts: &'a Particles,
     th: &'a Thermo,
-    mag: Option<(&'a Magnetic, &'a MhdTerms)>,
+    mag: Option<(&'a MhdTerms, &'a MhdParams)>,
     tree: &'a Tree,
     domain: &'a Domain,
     diss: &'a Dissipation,
@@ -237,36 +320,11 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
     } = *ctx;
     let node = &tree.nodes[group];
     let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
-    let field = |src: &[f64]| cands.field(bump, src);
-    let vel: [_; 3] = std::array::from_fn(|d| field(&parts.vel[d]));
-    let h_inv = field(&th.h_inv);
-    let hydro = HydroSide {
-        p_term: field(&th.p_term),
-        omega_inv: field(&th.omega_inv),
-        omega_rho_inv: field(&th.omega_rho_inv),
-        rho: field(&parts.rho),
-        pressure: field(&th.pressure),
-        alpha: field(&parts.alpha),
-        u: field(&parts.u),
-    };
-    let c_sound = field(&th.c_sound);
-    let magnetic = mag.map(|(m, terms)| {
-        let side = MhdSide {
-            b: std::array::from_fn(|d| field(&parts.bfield[d])),
-            omega_rho2_inv: field(&m.omega_rho2_inv),
-            omega_inv: hydro.omega_inv,
-            aniso: field(&m.aniso),
-            pmag_term: field(&m.pmag_term),
-            psi_term: field(&m.psi_term),
-            cw2: field(&m.cw2),
-            four_c2_rho_inv: field(&m.four_c2_rho_inv),
-            rho: hydro.rho,
-            alpha_b: field(&parts.alpha_b),
-        };
-        (side, m, terms)
-    });
+    let own = PairState::of(parts, th, mag.is_some());
+    let cache = own.cached(bump, cands);
+    let formalism = mag.map_or(Formalism::Standard, |(t, _)| t.formalism);
     let mut reached = Reached::new_in(bump, cands);
-    let with_mean = matches!(mag, Some((_, t)) if t.formalism == Formalism::AverageH);
+    let with_mean = mag.is_some() && formalism == Formalism::AverageH;
     let mut lanes = 0u64;
     // sinks relative to the group centre (nearest image), for the rule that a sink between
     // two particles switches off their forces (spec §9)
@@ -284,30 +342,7 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
                 return ForceOut::default();
             }
             let xa_rel = cands.relative(parts, domain, i);
-            let va: [L; 3] = std::array::from_fn(|d| L::splat(parts.vel[d][i]));
-            let h_inv_a = L::splat(th.h_inv[i]);
-            let a_side = HydroSide {
-                p_term: L::splat(th.p_term[i]),
-                omega_inv: L::splat(th.omega_inv[i]),
-                omega_rho_inv: L::splat(th.omega_rho_inv[i]),
-                rho: L::splat(parts.rho[i]),
-                pressure: L::splat(th.pressure[i]),
-                alpha: L::splat(parts.alpha[i]),
-                u: L::splat(parts.u[i]),
-            };
-            let c_a = L::splat(th.c_sound[i]);
-            let a_mag = magnetic.as_ref().map(|(_, m, _)| MhdSide {
-                b: std::array::from_fn(|d| L::splat(parts.bfield[d][i])),
-                omega_rho2_inv: L::splat(m.omega_rho2_inv[i]),
-                omega_inv: a_side.omega_inv,
-                aniso: L::splat(m.aniso[i]),
-                pmag_term: L::splat(m.pmag_term[i]),
-                psi_term: L::splat(m.psi_term[i]),
-                cw2: L::splat(m.cw2[i]),
-                four_c2_rho_inv: L::splat(m.four_c2_rho_inv[i]),
-                rho: a_side.rho,
-                alpha_b: L::splat(parts.alpha_b[i]),
-            });
+            let a_side = own.side::<L>(|f| L::splat(f[i]), formalism);
             let mut acc = HydroAcc::<L>::default();
             let mut macc = MhdAcc::<L>::default();
             let h_a = parts.h[i];
@@ -327,20 +362,11 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
             let xa = xa_rel.map(L::splat);
             let lanes_a = reached.padded_len::<L>();
             lanes += lanes_a as u64;
-            let gather = |cache_field: &[f64], c: usize| reached.gather::<L>(cache_field, c);
             for c in (0..lanes_a).step_by(L::WIDTH) {
                 let (d, mb) = cands.separations(xa, &reached, c, &periods);
-                let b_side = HydroSide {
-                    p_term: gather(hydro.p_term, c),
-                    omega_inv: gather(hydro.omega_inv, c),
-                    omega_rho_inv: gather(hydro.omega_rho_inv, c),
-                    rho: gather(hydro.rho, c),
-                    pressure: gather(hydro.pressure, c),
-                    alpha: gather(hydro.alpha, c),
-                    u: gather(hydro.u, c),
-                };
-                let k = PairKernel::new(d, h_inv_a, gather(h_inv, c), with_mean);
-                let dv: [L; 3] = std::array::from_fn(|d| va[d] - gather(vel[d], c));
+                let b_side = cache.side::<L>(|f| reached.gather::<L>(f, c), formalism);
+                let k = PairKernel::new(d, a_side.h_inv, b_side.h_inv, with_mean);
+                let dv: [L; 3] = std::array::from_fn(|d| a_side.vel[d] - b_side.vel[d]);
                 let w = dot(dv, k.rhat);
                 // (s − a)·(s − b) < 0: the sink lies inside the sphere on the diameter ab
                 let mb_force = if !SINKS || sinks_near.is_empty() {
@@ -351,44 +377,41 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
                         L::select(dot(*sa, s_b).lt(L::splat(0.0)), L::splat(0.0), m)
                     })
                 };
-                let v_sig = match (&magnetic, &a_mag) {
-                    (Some((side, _, terms)), Some(a_m)) => {
-                        let b_m = MhdSide {
-                            b: std::array::from_fn(|d| gather(side.b[d], c)),
-                            omega_rho2_inv: gather(side.omega_rho2_inv, c),
-                            omega_inv: b_side.omega_inv,
-                            aniso: gather(side.aniso, c),
-                            pmag_term: gather(side.pmag_term, c),
-                            psi_term: gather(side.psi_term, c),
-                            cw2: gather(side.cw2, c),
-                            four_c2_rho_inv: gather(side.four_c2_rho_inv, c),
-                            rho: b_side.rho,
-                            alpha_b: gather(side.alpha_b, c),
-                        };
+                let v_sig = match (&mag, &a_side.mhd, &b_side.mhd) {
+                    (Some((terms, _)), Some(a_m), Some(b_m)) => {
                         // fast speeds projected on r̂, shared by viscosity and resistivity
                         let v_sig = L::splat(0.5)
                             * (fast_speed(a_m, dot(a_m.b, k.rhat))
-                                + fast_speed(&b_m, dot(b_m.b, k.rhat)));
-                        mhd_pair(&k, mb, mb_force, dv, w, v_sig, a_m, &b_m, terms, &mut macc);
+                                + fast_speed(b_m, dot(b_m.b, k.rhat)));
+                        mhd_pair(&k, mb, mb_force, dv, w, v_sig, a_m, b_m, terms, &mut macc);
                         v_sig
                     }
-                    _ => L::splat(0.5) * (c_a + gather(c_sound, c)),
+                    _ => L::splat(0.5) * (a_side.c_sound + b_side.c_sound),
                 };
-                hydro_pair(&k, mb, mb_force, w, v_sig, &a_side, &b_side, diss, &mut acc);
+                let (a_h, b_h) = (&a_side.hydro, &b_side.hydro);
+                hydro_pair(&k, mb, mb_force, w, v_sig, a_h, b_h, diss, &mut acc);
             }
             let mut o = ForceOut {
                 acc: acc.a.map(|x| x.sum()),
                 du: acc.du.sum(),
                 ..Default::default()
             };
-            if let Some((_, m, _)) = &magnetic {
+            // the particle's own side, unbatched
+            let a_one = own.side::<f64>(|f| f[i], formalism);
+            if let (Some((_, mhd)), Some(a_m)) = (&mag, &a_one.mhd) {
+                let aniso_a = a_m.aniso;
                 for d in 0..3 {
                     o.acc[d] += macc.force[d].sum();
                     // ideal induction: −(aniso)_a Σ m_b v_ab (B_a·r̂) G_a (eqs 20/23)
-                    o.dbrho[d] = macc.dbrho[d].sum() - m.aniso[i] * macc.induction[d].sum();
+                    o.dbrho[d] = macc.dbrho[d].sum() - aniso_a * macc.induction[d].sum();
                 }
                 o.du += macc.du.sum();
                 o.divb_sym = parts.rho[i] * macc.div_b_sym.sum();
+                // ∂_j B^i = −(1/(Ω_a ρ_a)) Σ m_b (B_a − B_b)^i ∂_j W_ab(h_a) (spec §2)
+                let scale = -a_one.hydro.omega_rho_inv;
+                let grad = macc.grad_b.map(|row| row.map(|x| scale * x.sum()));
+                let b_a = std::array::from_fn(|d| parts.bfield[d][i]);
+                o.field = FieldDerivatives::new(&grad, h_a, b_a, mhd);
             }
             o
         })

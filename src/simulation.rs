@@ -8,7 +8,7 @@ use crate::evlog::{EvLog, ACCRETION_COLUMNS, COLUMNS, SINK_COLUMNS};
 use crate::force::{compute_forces, ForceStats};
 use crate::gravity::compute_gravity;
 use crate::integrator::{initial_step, next_step, rkf_step};
-use crate::magnetic::compute_field_gradients;
+use crate::magnetic::set_field;
 use crate::morton;
 use crate::neighbours::CandidateList;
 use crate::params::{Domain, RunParams};
@@ -88,15 +88,8 @@ pub(crate) fn evaluate(
         }
     };
     tree.refresh(parts);
-    if let Some(mhd) = &params.mhd {
-        match kernels {
-            KernelPath::Simd => {
-                compute_field_gradients::<Simd>(parts, tree, domain, mhd, &lists, active)
-            }
-            KernelPath::Scalar => {
-                compute_field_gradients::<f64>(parts, tree, domain, mhd, &lists, active)
-            }
-        }
+    if params.mhd.is_some() {
+        set_field(parts);
     }
     let t3 = Instant::now();
     let fs: ForceStats = match kernels {
@@ -200,7 +193,9 @@ impl Simulation {
     }
 
     /// Sets the evolved field variable B/ρ from the particles' B (as a setup gives it) at
-    /// the converged densities.
+    /// the converged densities, then evaluates once so that the resistivity switch α_B,
+    /// which each force pass sets for the next evaluation, starts from the initial field
+    /// (the derivatives of that evaluation are not kept).
     pub fn init_field(&mut self) -> Result<()> {
         self.density()?;
         let p = &mut self.parts;
@@ -209,7 +204,7 @@ impl Simulation {
                 p.b_rho[d][i] = p.bfield[d][i] / p.rho[i];
             }
         }
-        Ok(())
+        self.evaluate_active(Active::All)
     }
 
     /// Recomputes density and forces at the current state.

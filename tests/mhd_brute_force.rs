@@ -1,8 +1,10 @@
-//! Every SPMHD term of the force and field passes against a direct O(N²) evaluation of the
+//! Every SPMHD term of the force pass (∇·B, ∇×B and α_B included) against a direct O(N²) evaluation of the
 //! spec's equations (equations.md §2, §4–7), written out independently here, on a perturbed
 //! periodic lattice with varying h, random B, v and ψ: both formalisms, χ = 1 and 0, both
 //! resistivity signal speeds. This includes tests.md U12: eq. 15 − B_a D_a, computed
-//! separately, equals the code's eq. 19 force to 1e-12.
+//! separately, equals the code's eq. 19 force to 1e-12. The resistivity uses the α_B that
+//! the particles held before the evaluation (set by the previous one, as in sphNG); the
+//! evaluation then sets α_B from the new field gradient.
 #![allow(clippy::needless_range_loop)]
 
 mod common;
@@ -12,7 +14,9 @@ use lodestar::params::{Formalism, MhdParams, ResistivitySignal};
 use lodestar::simulation::Simulation;
 use lodestar_kernels::cubic::dwdr;
 
-fn perturbed_sim(tweak: impl FnOnce(&mut MhdParams)) -> Simulation {
+/// The perturbed lattice, evaluated once, then given arbitrary α_B in [0.1, 0.9] (returned)
+/// and evaluated again.
+fn perturbed_sim(tweak: impl FnOnce(&mut MhdParams)) -> (Simulation, Vec<f64>) {
     let nx = 10;
     let mut sim = mhd_lattice_sim(
         nx,
@@ -41,7 +45,12 @@ fn perturbed_sim(tweak: impl FnOnce(&mut MhdParams)) -> Simulation {
         sim.parts.psi[i] = 0.05 * frac((11 * i) as f64);
     }
     sim.evaluate().unwrap();
-    sim
+    let alpha_b_in: Vec<f64> = (0..sim.parts.len())
+        .map(|i| 0.1 + 0.8 * frac((13 * i) as f64))
+        .collect();
+    sim.parts.alpha_b.clone_from(&alpha_b_in);
+    sim.evaluate().unwrap();
+    (sim, alpha_b_in)
 }
 
 /// Magnetic derivatives of every particle from the spec's equations.
@@ -55,7 +64,8 @@ struct Direct {
     alpha_b: Vec<f64>,
 }
 
-fn direct(sim: &Simulation) -> Direct {
+/// `alpha_b_in`: the α_B the resistivity uses.
+fn direct(sim: &Simulation, alpha_b_in: &[f64]) -> Direct {
     let p = &sim.parts;
     let mhd = sim.params.mhd.unwrap();
     let g = sim.params.eos.gamma;
@@ -156,7 +166,7 @@ fn direct(sim: &Simulation) -> Direct {
             let db: [f64; 3] = std::array::from_fn(|k| ba[k] - bb[k]);
             let eta = match mhd.resistivity_signal {
                 ResistivitySignal::Fast => {
-                    0.5 * (p.alpha_b[a] + p.alpha_b[b]) * (v_sig + 2.0 * w.abs()) * f_mean
+                    0.5 * (alpha_b_in[a] + alpha_b_in[b]) * (v_sig + 2.0 * w.abs()) * f_mean
                         / (rho_mean * rho_mean)
                 }
                 ResistivitySignal::VCrossR => {
@@ -166,7 +176,8 @@ fn direct(sim: &Simulation) -> Direct {
                         vab[0] * rhat[1] - vab[1] * rhat[0],
                     ];
                     0.5 * dotp(c, c).sqrt()
-                        * (p.alpha_b[a] * fa / (oa * ra * ra) + p.alpha_b[b] * fb / (ob * rb * rb))
+                        * (alpha_b_in[a] * fa / (oa * ra * ra)
+                            + alpha_b_in[b] * fb / (ob * rb * rb))
                 }
             };
             for k in 0..3 {
@@ -214,9 +225,9 @@ fn max_rel(code: &[f64], direct: &[f64]) -> f64 {
         / scale
 }
 
-fn check(sim: &Simulation, label: &str) {
+fn check((sim, alpha_b_in): &(Simulation, Vec<f64>), label: &str) {
     let p = &sim.parts;
-    let e = direct(sim);
+    let e = direct(sim, alpha_b_in);
     let col = |v: &[[f64; 3]], k: usize| v.iter().map(|x| x[k]).collect::<Vec<_>>();
     let mut worst: Vec<(&str, f64)> = Vec::new();
     for k in 0..3 {
@@ -275,7 +286,7 @@ fn resistivity_v_cross_r_form() {
 #[test]
 fn u14_momentum_with_and_without_the_borve_term() {
     for chi in [0.0, 1.0] {
-        let sim = perturbed_sim(|m| {
+        let (sim, _) = perturbed_sim(|m| {
             m.formalism = Formalism::Standard;
             m.chi = chi;
         });

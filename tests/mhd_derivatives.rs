@@ -6,7 +6,6 @@ mod common;
 use common::*;
 use lodestar::force::compute_forces;
 use lodestar::magnetic::cleaning_speed;
-use lodestar::magnetic::compute_field_gradients;
 use lodestar::params::{Formalism, RunParams};
 use lodestar::particles::Active;
 use lodestar::simulation::Simulation;
@@ -223,6 +222,8 @@ fn u11_average_h_reduces_to_standard_for_uniform_h() {
     let h0 = sim.parts.h[0];
     assert!(sim.parts.h.iter().all(|&h| (h - h0).abs() < 1e-14 * h0));
     sim.reorder();
+    // each force pass sets α_B for the next: both start from the same
+    let alpha_b = sim.parts.alpha_b.clone();
     let mut results = Vec::new();
     for formalism in [Formalism::Standard, Formalism::AverageH] {
         let mut prm = sim.params.clone();
@@ -230,9 +231,8 @@ fn u11_average_h_reduces_to_standard_for_uniform_h() {
         let tree = sim.tree().clone();
         let lists = vec![None; tree.groups.len()];
         let p = &mut sim.parts;
-        let (domain, mhd, all) = (&prm.domain, prm.mhd.as_ref().unwrap(), Active::All);
-        compute_field_gradients::<Simd>(p, &tree, domain, mhd, &lists, all);
-        compute_forces::<Simd>(p, &tree, domain, &prm, &lists, all);
+        p.alpha_b.clone_from(&alpha_b);
+        compute_forces::<Simd>(p, &tree, &prm.domain, &prm, &lists, Active::All);
         results.push((p.acc.clone(), p.dbrho.clone(), p.du.clone()));
     }
     let (std_h, avg_h) = (&results[0], &results[1]);

@@ -170,6 +170,26 @@ pub struct HydroSide<L> {
     pub u: L,
 }
 
+impl<L: Lane> HydroSide<L> {
+    /// The side of a particle from ρ, 1/ρ, 1/Ω, P, α and u. The force pass gathers these
+    /// for each neighbour and forms the products here: a few multiplications cost less than
+    /// a gather each. The same expressions build the particle's own side, so that the pair
+    /// terms stay antisymmetric to round-off.
+    #[inline(always)]
+    pub fn new(rho: L, rho_inv: L, omega_inv: L, pressure: L, alpha: L, u: L) -> Self {
+        let omega_rho_inv = omega_inv * rho_inv;
+        Self {
+            p_term: pressure * omega_rho_inv * rho_inv,
+            omega_inv,
+            omega_rho_inv,
+            rho,
+            pressure,
+            alpha,
+            u,
+        }
+    }
+}
+
 /// Switches of the dissipation terms, constant over a loop.
 #[derive(Clone, Copy, Debug)]
 pub struct Dissipation {

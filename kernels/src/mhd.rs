@@ -1,13 +1,13 @@
 //! SPMHD pair terms (spec equations.md §4–7; μ0 = 1). One batch routine, [`mhd_pair`],
 //! adds every magnetic term of a batch of pairs — magnetic pressure, the anisotropic force
-//! with the Børve correction, induction, divergence cleaning, artificial resistivity and the
-//! symmetric ∇·B — from the one [`PairKernel`] of the pair, so the h̄_ab gradient of the
-//! average-h formalism is evaluated once and shared by the force and the induction.
+//! with the Børve correction, induction, divergence cleaning, artificial resistivity, the
+//! symmetric ∇·B and the field gradient — from the one [`PairKernel`] of the pair, so the
+//! h̄_ab gradient of the average-h formalism is evaluated once and shared by the force and
+//! the induction.
 
 #![allow(clippy::needless_range_loop)] // vector components read best indexed
 
-use crate::cubic::{f_and_df, NORM};
-use crate::hydro::{dot, PairKernel};
+use crate::hydro::{dot, HydroSide, PairKernel};
 use crate::lane::Lane;
 use serde::{Deserialize, Serialize};
 
@@ -82,6 +82,40 @@ pub struct MhdSide<L> {
     pub alpha_b: L,
 }
 
+impl<L: Lane> MhdSide<L> {
+    /// The side of a particle from its hydrodynamic side, 1/ρ, the sound speed c, B, ψ
+    /// (itself, not ψ/c_h) and α_B, formed per pair as [`HydroSide::new`] explains.
+    #[inline(always)]
+    pub fn new(
+        hydro: &HydroSide<L>,
+        rho_inv: L,
+        c_sound: L,
+        b: [L; 3],
+        psi: L,
+        alpha_b: L,
+        formalism: Formalism,
+    ) -> Self {
+        let omega_rho2_inv = hydro.omega_rho_inv * rho_inv;
+        let b2 = dot(b, b);
+        let c2 = c_sound * c_sound;
+        Self {
+            b,
+            omega_rho2_inv,
+            omega_inv: hydro.omega_inv,
+            aniso: match formalism {
+                Formalism::AverageH => rho_inv * rho_inv,
+                Formalism::Standard => omega_rho2_inv,
+            },
+            pmag_term: L::splat(0.5) * b2 * omega_rho2_inv,
+            psi_term: psi * omega_rho2_inv,
+            cw2: b2.mul_add(rho_inv, c2),
+            four_c2_rho_inv: L::splat(4.0) * c2 * rho_inv,
+            rho: hydro.rho,
+            alpha_b,
+        }
+    }
+}
+
 /// Magnetic accumulators of particle a.
 #[derive(Clone, Copy)]
 pub struct MhdAcc<L> {
@@ -95,6 +129,9 @@ pub struct MhdAcc<L> {
     pub du: L,
     /// Σ m_b [(B_a·r̂)F_a/(Ω_aρ_a²) + (B_b·r̂)F_b/(Ω_bρ_b²)] = (∇·B/ρ)_sym (spec §4.3, D_a)
     pub div_b_sym: L,
+    /// Σ m_b (B_a − B_b)^i r̂_j F_a, row i, column j: times −1/(Ω_a ρ_a) it is the field
+    /// gradient ∂_j B^i_a with h_a (spec §2), whence ∇·B, ∇×B and the switch α_B
+    pub grad_b: [[L; 3]; 3],
 }
 
 impl<L: Lane> Default for MhdAcc<L> {
@@ -106,6 +143,7 @@ impl<L: Lane> Default for MhdAcc<L> {
             dbrho: [z; 3],
             du: z,
             div_b_sym: z,
+            grad_b: [[z; 3]; 3],
         }
     }
 }
@@ -196,43 +234,13 @@ pub fn mhd_pair<L: Lane>(
         acc.dbrho[d] = m_eta.mul_add(db[d], acc.dbrho[d]);
     }
     acc.du = (-half * m_eta).mul_add(dot(db, db), acc.du);
-}
-
-/// Sums of the field-gradient matrix of particle a with its own h_a (spec §2):
-/// ∂_j B^i_a = −(1/(Ω_a ρ_a)) Σ_b m_b (B_a − B_b)^i ∂_j W_ab(h_a).
-#[derive(Clone, Copy)]
-pub struct FieldGradientSums<L> {
-    /// Σ m_b (B_a − B_b)^i (r_ab)_j f'(q)/r, row i, column j
-    pub m: [[L; 3]; 3],
-}
-
-impl<L: Lane> Default for FieldGradientSums<L> {
-    fn default() -> Self {
-        Self {
-            m: [[L::splat(0.0); 3]; 3],
+    // the field gradient with h_a (spec §2), every pair (a sink between them included)
+    let m_grad = mb * k.grad_a;
+    for i in 0..3 {
+        let s = m_grad * db[i];
+        for j in 0..3 {
+            acc.grad_b[i][j] = s.mul_add(k.rhat[j], acc.grad_b[i][j]);
         }
-    }
-}
-
-impl<L: Lane> FieldGradientSums<L> {
-    /// Adds a batch of pairs: separations d = r_a − r_b, field differences B_a − B_b.
-    #[inline(always)]
-    pub fn add(&mut self, d: [L; 3], db: [L; 3], mb: L, h_inv: L) {
-        let r = dot(d, d).sqrt();
-        let (_, df) = f_and_df(r * h_inv);
-        let mdf_r = mb * df / r.max(L::splat(1e-300));
-        for i in 0..3 {
-            let s = mdf_r * db[i];
-            for j in 0..3 {
-                self.m[i][j] = s.mul_add(d[j], self.m[i][j]);
-            }
-        }
-    }
-
-    /// ∂_j B^i for smoothing length h, grad-h factor Ω and density ρ.
-    pub fn finish(&self, h: f64, omega: f64, rho: f64) -> [[f64; 3]; 3] {
-        let scale = -NORM / (h.powi(4) * omega * rho);
-        std::array::from_fn(|i| std::array::from_fn(|j| scale * self.m[i][j].sum()))
     }
 }
 
@@ -331,6 +339,11 @@ mod tests {
                 }
                 close(scalar.du, simd.du);
                 close(scalar.div_b_sym, simd.div_b_sym);
+                for i in 0..3 {
+                    for j in 0..3 {
+                        close(scalar.grad_b[i][j], simd.grad_b[i][j]);
+                    }
+                }
             }
         }
     }
