@@ -180,9 +180,10 @@ pub struct ForceStats {
     pub pairs: u64,
 }
 
-/// Computes dv/dt, du/dt, dα/dt and, in MHD runs, d(B/ρ)/dt, dψ/dt and the symmetric ∇·B
-/// of every particle, given the density (and field) passes and the candidate lists they
-/// kept (per group; `None` walks the tree again).
+/// Computes dv/dt, du/dt, dα/dt and, in MHD runs, d(B/ρ)/dt, dψ/dt, the symmetric and the
+/// difference ∇·B, ∇×B and the next evaluation's α_B of every particle, given the density
+/// pass (and B = ρ (B/ρ) set from it) and the candidate lists it kept (per group; `None`
+/// walks the tree again).
 pub fn compute_forces<L: Lane>(
     parts: &mut Particles,
     tree: &Tree,
