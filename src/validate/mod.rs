@@ -5,7 +5,7 @@
 use crate::diagnostics::totals;
 use crate::error::Result;
 use crate::evlog;
-use crate::params::{Domain, Formalism, RunParams};
+use crate::params::{Domain, Formalism, ResistivitySignal, RunParams};
 use crate::particles::Particles;
 use crate::setup::{self, mhd, Lattice};
 use crate::simulation;
@@ -387,32 +387,45 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
     }
     show(&r, from);
 
-    // M5 current loop at 128 × 64 to t = 2, TP13 switch against α_B = 1
+    // M5 current loop at 128 × 64 to t = 2, TP13 switch against α_B = 1, with the paper's
+    // fast-speed resistivity and with Phantom's |v×r̂| signal speed
     let from = r.checks.len();
-    let mut kept = Vec::new();
-    for switch in [true, false] {
-        let dir = out.join(format!(
-            "current-loop-{}",
-            if switch { "switch" } else { "alphab1" }
-        ));
-        let (p0, mut prm) = mhd::current_loop(scale(128), Lattice::Cubic, 2.0, formalism)?;
-        prm.mhd.as_mut().expect("mhd").resistivity_switch = switch;
-        fresh_run(&dir, (p0, prm))?;
-        let emag = ev_column(&dir, "emag")?;
-        kept.push(emag.last().unwrap() / emag[0]);
+    for signal in [ResistivitySignal::Fast, ResistivitySignal::VCrossR] {
+        let mut kept = Vec::new();
+        for switch in [true, false] {
+            let dir = out.join(format!(
+                "current-loop-{}-{}",
+                if switch { "switch" } else { "alphab1" },
+                match signal {
+                    ResistivitySignal::Fast => "fast",
+                    ResistivitySignal::VCrossR => "v-cross-r",
+                }
+            ));
+            let (p0, mut prm) = mhd::current_loop(scale(128), Lattice::Cubic, 2.0, formalism)?;
+            let m = prm.mhd.as_mut().expect("mhd");
+            m.resistivity_switch = switch;
+            m.resistivity_signal = signal;
+            fresh_run(&dir, (p0, prm))?;
+            let emag = ev_column(&dir, "emag")?;
+            kept.push(emag.last().unwrap() / emag[0]);
+        }
+        let name = match signal {
+            ResistivitySignal::Fast => "fast-speed resistivity (paper)",
+            ResistivitySignal::VCrossR => "|v×r̂| resistivity",
+        };
+        r.add(
+            format!("M5 E_mag(2)/E_mag(0), TP13 switch, {name}"),
+            kept[0],
+            "≥ 0.8",
+            kept[0] >= 0.8,
+        );
+        r.add(
+            format!("M5 E_mag(2)/E_mag(0), α_B = 1, {name}"),
+            kept[1],
+            "below the switch",
+            kept[1] < kept[0],
+        );
     }
-    r.add(
-        "M5 E_mag(2)/E_mag(0), TP13 switch",
-        kept[0],
-        "≥ 0.8",
-        kept[0] >= 0.8,
-    );
-    r.add(
-        "M5 E_mag(2)/E_mag(0), α_B = 1",
-        kept[1],
-        "below the switch",
-        kept[1] < kept[0],
-    );
     show(&r, from);
 
     // M7 divergence cleaning, 100² particles: the paper's c_h = c_fast and σ = 0.8, whose
