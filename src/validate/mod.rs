@@ -335,10 +335,10 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
     }
     show(&r, from);
 
-    // M4 Orszag–Tang: energies at t = 0.5 (per unit area) at nx = 64 and 128; the 64 run
-    // goes on to t = 1 for pairing, ⟨h|∇·B|/|B|⟩ and energy conservation
+    // M4 Orszag–Tang: energies at t = 0.5 (per unit area) at nx = 64 and 128, both going
+    // on to t = 1 for pairing, ⟨h|∇·B|/|B|⟩ and energy conservation
     let from = r.checks.len();
-    for (nx, t_end) in [(scale(64), 1.0), (scale(128), 0.5)] {
+    for (nx, t_end) in [(scale(64), 1.0), (scale(128), 1.0)] {
         let dir = out.join(format!("orszag-tang{nx}"));
         let (p0, mut prm) = mhd::orszag_tang(nx, Lattice::Cubic, t_end, formalism)?;
         prm.run.dt_out = 0.5;
