@@ -25,7 +25,7 @@ struct Thermo {
     rho_inv: Vec<f64>,
     omega_inv: Vec<f64>,
     h_inv: Vec<f64>,
-    /// ψ itself (not ψ/c_h) in MHD runs with cleaning, else zero
+    /// ψ itself (not ψ/c_h) in MHD runs with cleaning, zero without; empty in hydro runs
     psi: Vec<f64>,
 }
 
@@ -41,7 +41,8 @@ fn thermo(parts: &Particles, prm: &RunParams) -> Thermo {
         .unzip();
     let psi = match &prm.mhd {
         Some(mhd) if mhd.cleaning => per_particle(n, &|i| psi_of(parts, i, c_sound[i], mhd)),
-        _ => vec![0.0; n],
+        Some(_) => vec![0.0; n],
+        None => Vec::new(),
     };
     Thermo {
         rho_inv: per_particle(n, &|i| 1.0 / parts.rho[i]),
