@@ -324,9 +324,10 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
     let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
     let own = PairState::of(parts, th, mag.is_some());
     let cache = own.cached(bump, cands);
+    // hydrodynamic runs take the standard kernels (no h̄_ab gradient)
     let formalism = mag.map_or(Formalism::Standard, |(t, _)| t.formalism);
     let mut reached = Reached::new_in(bump, cands);
-    let with_mean = mag.is_some() && formalism == Formalism::AverageH;
+    let with_mean = formalism == Formalism::AverageH;
     let mut lanes = 0u64;
     // sinks relative to the group centre (nearest image), for the rule that a sink between
     // two particles switches off their forces (spec §9)
@@ -412,8 +413,7 @@ fn force_group<'b, L: Lane, const SINKS: bool>(
                 // ∂_j B^i = −(1/(Ω_a ρ_a)) Σ m_b (B_a − B_b)^i ∂_j W_ab(h_a) (spec §2)
                 let scale = -a_one.hydro.omega_rho_inv;
                 let grad = macc.grad_b.map(|row| row.map(|x| scale * x.sum()));
-                let b_a = std::array::from_fn(|d| parts.bfield[d][i]);
-                o.field = FieldDerivatives::new(&grad, h_a, b_a, mhd);
+                o.field = FieldDerivatives::new(&grad, h_a, a_m.b, mhd);
             }
             o
         })

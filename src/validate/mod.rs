@@ -390,16 +390,19 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
     // M5 current loop at 128 × 64 to t = 2, TP13 switch against α_B = 1, with the paper's
     // fast-speed resistivity and with Phantom's |v×r̂| signal speed
     let from = r.checks.len();
-    for signal in [ResistivitySignal::Fast, ResistivitySignal::VCrossR] {
+    for (signal, tag, name) in [
+        (
+            ResistivitySignal::Fast,
+            "fast",
+            "fast-speed resistivity (paper)",
+        ),
+        (ResistivitySignal::VCrossR, "v-cross-r", "|v×r̂| resistivity"),
+    ] {
         let mut kept = Vec::new();
         for switch in [true, false] {
             let dir = out.join(format!(
-                "current-loop-{}-{}",
-                if switch { "switch" } else { "alphab1" },
-                match signal {
-                    ResistivitySignal::Fast => "fast",
-                    ResistivitySignal::VCrossR => "v-cross-r",
-                }
+                "current-loop-{}-{tag}",
+                if switch { "switch" } else { "alphab1" }
             ));
             let (p0, mut prm) = mhd::current_loop(scale(128), Lattice::Cubic, 2.0, formalism)?;
             let m = prm.mhd.as_mut().expect("mhd");
@@ -409,10 +412,6 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
             let emag = ev_column(&dir, "emag")?;
             kept.push(emag.last().unwrap() / emag[0]);
         }
-        let name = match signal {
-            ResistivitySignal::Fast => "fast-speed resistivity (paper)",
-            ResistivitySignal::VCrossR => "|v×r̂| resistivity",
-        };
         r.add(
             format!("M5 E_mag(2)/E_mag(0), TP13 switch, {name}"),
             kept[0],
