@@ -184,8 +184,10 @@ pub struct GravityTiming {
     /// direct summation for all N, extrapolated from `sampled` targets
     pub direct_s: f64,
     pub sampled: usize,
-    /// softened pairs and multipole nodes evaluated per particle (SIMD lanes, padding included)
+    /// softened pairs, point-mass pairs and multipole nodes evaluated per particle (SIMD
+    /// lanes, padding included)
     pub pairs_per_particle: f64,
+    pub points_per_particle: f64,
     pub nodes_per_particle: f64,
 }
 
@@ -221,6 +223,7 @@ pub fn gravity(ns: &[usize], repeats: usize) -> Result<Vec<GravityTiming>> {
             direct_s,
             sampled: targets.len(),
             pairs_per_particle: stats.pairs as f64 / n as f64,
+            points_per_particle: stats.points as f64 / n as f64,
             nodes_per_particle: stats.nodes as f64 / n as f64,
         });
     }
@@ -234,11 +237,11 @@ pub fn render_gravity(rows: &[GravityTiming]) -> String {
         "tree gravity (θ = 0.5, octupole, random uniform sphere): {threads} threads, {}\n",
         cpu_model()
     );
-    s += "         N    tree [s]   µs/particle   / log2 N   direct [s] (extrapolated)   speed-up   pairs, nodes per particle\n";
+    s += "         N    tree [s]   µs/particle   / log2 N   direct [s] (extrapolated)   speed-up   softened pairs, point pairs, nodes per particle\n";
     for r in rows {
         let per = 1e6 * r.tree_s / r.n as f64;
         s += &format!(
-            "{:>10} {:>11.4} {:>13.3} {:>10.4} {:>12.3} ({} targets) {:>10.1}   {:.0}, {:.0}\n",
+            "{:>10} {:>11.4} {:>13.3} {:>10.4} {:>12.3} ({} targets) {:>10.1}   {:.0}, {:.0}, {:.0}\n",
             r.n,
             r.tree_s,
             per,
@@ -247,6 +250,7 @@ pub fn render_gravity(rows: &[GravityTiming]) -> String {
             r.sampled,
             r.direct_s / r.tree_s,
             r.pairs_per_particle,
+            r.points_per_particle,
             r.nodes_per_particle
         );
     }

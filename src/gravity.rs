@@ -1,11 +1,14 @@
 //! Self-gravity of the gas (spec equations.md §8): kernel-softened pairs with the ζ grad-h
 //! terms wherever the softening can matter, tree nodes as multipoles to octupole order beyond.
-//! One walk per small node (at most [`WALK_SIZE`] particles): a node is used whole when, seen from every point of the
-//! node's box, it is smaller than θ times its distance and no pair can overlap in the
-//! softening (sphNG's criterion, spec §8); otherwise it is opened, and opened leaves join the
-//! group's direct list, summed with the softened kernel (Newtonian beyond 2 max(h_a, h_b)).
-//! With θ = 0 every pair is direct, which is the direct sum. Gather form: results do not
-//! depend on the thread count.
+//! One walk per small node (at most [`WALK_SIZE`] particles): a node is used whole when,
+//! seen from every point of the node's box, it is smaller than θ times its distance and no
+//! pair can overlap in the softening (sphNG's criterion, spec §8); otherwise it is opened,
+//! and the particles of opened leaves are summed directly: with the softened kernel if they
+//! may lie within 2 max(h_a, h_b) of a point of the box, as point masses if not (the
+//! softened kernel is Newtonian there). The box is the node's whichever of its particles
+//! are active, so that a particle's gravity does not depend on which others are. With θ = 0
+//! every pair is direct, which is the direct sum. Gather form: results do not depend on the
+//! thread count.
 
 use crate::params::{Domain, GravityBoundary, GravityParams};
 use crate::particles::{Active, Particles};
@@ -13,7 +16,8 @@ use crate::tree::{wrap, Tree};
 use bumpalo::collections::Vec as BVec;
 use bumpalo::Bump;
 use lodestar_kernels::gravity::{
-    node_far_field, softened_pair, GravityAcc, Moments, NodeSide, SofteningSide,
+    node_far_field, point_pair, softened_pair, GravityAcc, Moments, NodeSide, SofteningSide,
+    NODE_FIELDS,
 };
 use lodestar_kernels::{min_image, Lane};
 use rayon::prelude::*;
@@ -26,6 +30,8 @@ const FAR: f64 = 1e30;
 pub struct GravityStats {
     /// softened pair lanes evaluated (padding included)
     pub pairs: u64,
+    /// point-mass (Newtonian) pair lanes evaluated
+    pub points: u64,
     /// node lanes evaluated
     pub nodes: u64,
 }
@@ -50,10 +56,12 @@ pub fn compute_gravity<L: Lane>(
         .into_par_iter()
         .map(|i| parts.zeta[i] / parts.omega[i])
         .collect();
+    let node_fields: Vec<[f64; NODE_FIELDS]> = moments.par_iter().map(Moments::fields).collect();
     let ctx = Ctx {
         parts,
         tree,
         moments: &moments,
+        node_fields: &node_fields,
         h_inv: &h_inv,
         zeta_omega: &zeta_omega,
         domain,
@@ -74,6 +82,7 @@ pub fn compute_gravity<L: Lane>(
     let mut stats = GravityStats::default();
     for (&g, (out, s)) in walkers.iter().zip(groups) {
         stats.pairs += s.pairs;
+        stats.points += s.points;
         stats.nodes += s.nodes;
         let node = &tree.nodes[g];
         for (i, o) in (node.start..node.end).zip(out) {
@@ -113,6 +122,8 @@ struct Ctx<'a> {
     parts: &'a Particles,
     tree: &'a Tree,
     moments: &'a [Moments],
+    /// each node's [`Moments::fields`]
+    node_fields: &'a [[f64; NODE_FIELDS]],
     h_inv: &'a [f64],
     zeta_omega: &'a [f64],
     domain: &'a Domain,
@@ -129,11 +140,13 @@ struct Sources<'b> {
     mass: BVec<'b, f64>,
     h_inv: BVec<'b, f64>,
     zeta_omega: BVec<'b, f64>,
+    /// direct particles beyond 2 max(h) of every target: point masses
+    point_pos: [BVec<'b, f64>; 3],
+    point_mass: BVec<'b, f64>,
     node_pos: [BVec<'b, f64>; 3],
-    node_mass: BVec<'b, f64>,
-    node_quad: [BVec<'b, f64>; 6],
-    node_oct: [BVec<'b, f64>; 10],
-    node_oct_trace: [BVec<'b, f64>; 3],
+    /// the accepted nodes, and their [`Moments::fields`] once the walk is done
+    node_index: BVec<'b, usize>,
+    node_fields: [BVec<'b, f64>; NODE_FIELDS],
 }
 
 fn gravity_group<L: Lane>(
@@ -158,11 +171,11 @@ fn gravity_group<L: Lane>(
         mass: BVec::new_in(bump),
         h_inv: BVec::new_in(bump),
         zeta_omega: BVec::new_in(bump),
+        point_pos: std::array::from_fn(|_| BVec::new_in(bump)),
+        point_mass: BVec::new_in(bump),
         node_pos: std::array::from_fn(|_| BVec::new_in(bump)),
-        node_mass: BVec::new_in(bump),
-        node_quad: std::array::from_fn(|_| BVec::new_in(bump)),
-        node_oct: std::array::from_fn(|_| BVec::new_in(bump)),
-        node_oct_trace: std::array::from_fn(|_| BVec::new_in(bump)),
+        node_index: BVec::new_in(bump),
+        node_fields: std::array::from_fn(|_| BVec::new_in(bump)),
     };
     let mut node = 0;
     while node < tree.nodes.len() {
@@ -187,25 +200,29 @@ fn gravity_group<L: Lane>(
             for d in 0..3 {
                 src.node_pos[d].push(rel[d]);
             }
-            src.node_mass.push(m.mass);
-            for (q, v) in src.node_quad.iter_mut().zip(m.quadrupole()) {
-                q.push(v);
-            }
-            for (o, v) in src.node_oct.iter_mut().zip(m.third) {
-                o.push(v);
-            }
-            for (t, v) in src.node_oct_trace.iter_mut().zip(m.third_trace()) {
-                t.push(v);
-            }
+            src.node_index.push(node);
             node = n.next;
         } else if n.leaf {
             for j in n.start..n.end {
-                for d in 0..3 {
-                    src.pos[d].push(wrap(parts.pos[d][j] - gc[d], size[d], periodic));
+                let rel: [f64; 3] =
+                    std::array::from_fn(|d| wrap(parts.pos[d][j] - gc[d], size[d], periodic));
+                let gap2: f64 = (0..3)
+                    .map(|d| (rel[d].abs() - gh[d]).max(0.0).powi(2))
+                    .sum();
+                let one_image = !periodic || (0..3).all(|d| rel[d].abs() + gh[d] < 0.5 * size[d]);
+                if one_image && gap2 >= (2.0 * g.hmax.max(parts.h[j])).powi(2) {
+                    for d in 0..3 {
+                        src.point_pos[d].push(rel[d]);
+                    }
+                    src.point_mass.push(parts.mass[j]);
+                } else {
+                    for d in 0..3 {
+                        src.pos[d].push(rel[d]);
+                    }
+                    src.mass.push(parts.mass[j]);
+                    src.h_inv.push(ctx.h_inv[j]);
+                    src.zeta_omega.push(ctx.zeta_omega[j]);
                 }
-                src.mass.push(parts.mass[j]);
-                src.h_inv.push(ctx.h_inv[j]);
-                src.zeta_omega.push(ctx.zeta_omega[j]);
             }
             node = n.next;
         } else {
@@ -220,17 +237,22 @@ fn gravity_group<L: Lane>(
         src.h_inv.push(1.0);
         src.zeta_omega.push(0.0);
     }
-    while !src.node_mass.len().is_multiple_of(L::WIDTH) {
+    while !src.point_mass.len().is_multiple_of(L::WIDTH) {
+        for d in 0..3 {
+            src.point_pos[d].push(FAR);
+        }
+        src.point_mass.push(0.0);
+    }
+    for (k, field) in src.node_fields.iter_mut().enumerate() {
+        field.extend(src.node_index.iter().map(|&n| ctx.node_fields[n][k]));
+    }
+    while !src.node_index.len().is_multiple_of(L::WIDTH) {
         for d in 0..3 {
             src.node_pos[d].push(FAR);
         }
-        src.node_mass.push(0.0);
-        let moments = src.node_quad.iter_mut();
-        for q in moments
-            .chain(&mut src.node_oct)
-            .chain(&mut src.node_oct_trace)
-        {
-            q.push(0.0);
+        src.node_index.push(usize::MAX);
+        for field in &mut src.node_fields {
+            field.push(0.0);
         }
     }
     let periods: [Option<(f64, f64)>; 3] =
@@ -258,16 +280,18 @@ fn gravity_group<L: Lane>(
                 };
                 softened_pair(d, L::load(&src.mass, c), &a, &b, &mut acc);
             }
-            for c in (0..src.node_mass.len()).step_by(L::WIDTH) {
+            for c in (0..src.point_mass.len()).step_by(L::WIDTH) {
+                let d = std::array::from_fn(|k| {
+                    min_image(xa_l[k] - L::load(&src.point_pos[k], c), periods[k])
+                });
+                point_pair(d, L::load(&src.point_mass, c), &mut acc);
+            }
+            for c in (0..src.node_index.len()).step_by(L::WIDTH) {
                 let d = std::array::from_fn(|k| {
                     min_image(xa_l[k] - L::load(&src.node_pos[k], c), periods[k])
                 });
-                let n = NodeSide {
-                    mass: L::load(&src.node_mass, c),
-                    quad: std::array::from_fn(|k| L::load(&src.node_quad[k], c)),
-                    oct: std::array::from_fn(|k| L::load(&src.node_oct[k], c)),
-                    oct_trace: std::array::from_fn(|k| L::load(&src.node_oct_trace[k], c)),
-                };
+                let n =
+                    NodeSide::from_fields(std::array::from_fn(|k| L::load(&src.node_fields[k], c)));
                 node_far_field(d, &n, &mut acc);
             }
             GravityAcc {
@@ -279,7 +303,8 @@ fn gravity_group<L: Lane>(
     let count = (g.start..g.end).filter(|&i| ctx.active.has(i)).count() as u64;
     let stats = GravityStats {
         pairs: count * src.mass.len() as u64,
-        nodes: count * src.node_mass.len() as u64,
+        points: count * src.point_mass.len() as u64,
+        nodes: count * src.node_index.len() as u64,
     };
     (out, stats)
 }

@@ -189,6 +189,8 @@ impl Simulation {
             KernelPath::Simd => compute_density::<Simd>(p, tree, domain, dens, soft, all)?.0,
             KernelPath::Scalar => compute_density::<f64>(p, tree, domain, dens, soft, all)?.0,
         };
+        // the boxes' h_max must be those of the new h: gravity's opening rule reads them
+        tree.refresh(p);
         Ok(())
     }
 

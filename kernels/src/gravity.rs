@@ -72,6 +72,23 @@ pub fn softened_pair<L: Lane>(
     acc.phi += half * mb * (phi_a * a.h_inv + phi_b * b.h_inv);
 }
 
+/// Adds the Newtonian gravity of a batch of point masses at separations d = r_a − r_b:
+/// dv_a/dt = −Σ_b m_b r̂/r², Φ_a = −Σ_b m_b/r. This is [`softened_pair`] wherever
+/// r ≥ 2 max(h_a, h_b) (both kernel terms vanish there, spec §8), for sources the walk
+/// knows to lie that far from every target, at a fraction of the cost. Zero-mass lanes
+/// (padding) add nothing wherever they sit.
+#[inline(always)]
+pub fn point_pair<L: Lane>(d: [L; 3], mb: L, acc: &mut GravityAcc<L>) {
+    let r2 = dot(d, d);
+    let rinv2 = L::select(mb.gt(L::splat(0.0)), L::splat(1.0) / r2, L::splat(0.0));
+    let m_rinv = mb * rinv2.sqrt();
+    let f = m_rinv * rinv2;
+    for k in 0..3 {
+        acc.acc[k] -= f * d[k];
+    }
+    acc.phi -= m_rinv;
+}
+
 /// Multipole moments of a tree node about its centre of mass (the dipole vanishes there).
 #[derive(Clone, Copy)]
 pub struct NodeSide<L> {
@@ -83,6 +100,22 @@ pub struct NodeSide<L> {
     pub oct: [L; 10],
     /// their traces T_i = M_ijj
     pub oct_trace: [L; 3],
+}
+
+/// Values that describe a node to [`node_far_field`]: mass, quadrupole, third moments
+/// and their traces.
+pub const NODE_FIELDS: usize = 20;
+
+impl<L: Lane> NodeSide<L> {
+    /// The node from [`Moments::fields`], one lane per node.
+    pub fn from_fields(f: [L; NODE_FIELDS]) -> Self {
+        NodeSide {
+            mass: f[0],
+            quad: std::array::from_fn(|k| f[1 + k]),
+            oct: std::array::from_fn(|k| f[7 + k]),
+            oct_trace: std::array::from_fn(|k| f[17 + k]),
+        }
+    }
 }
 
 /// Adds the far field of a batch of nodes at separations d = r_a − r_com, from the
@@ -159,13 +192,7 @@ pub const TRIPLES: [(usize, usize, usize); 10] = [
 ];
 
 /// Position of S_ij in [`Moments::second`] for any i, j.
-fn pair_index(i: usize, j: usize) -> usize {
-    let (a, b) = if i <= j { (i, j) } else { (j, i) };
-    PAIRS
-        .iter()
-        .position(|&p| p == (a, b))
-        .expect("a valid pair")
-}
+const PAIR_INDEX: [[usize; 3]; 3] = [[0, 1, 2], [1, 3, 4], [2, 4, 5]];
 
 impl Moments {
     /// Adds a body of mass m whose centre of mass is at offset δ from this one's and which
@@ -177,9 +204,9 @@ impl Moments {
         }
         for (t, (&(i, j, k), own)) in self.third.iter_mut().zip(TRIPLES.iter().zip(third)) {
             *t += own
-                + delta[i] * second[pair_index(j, k)]
-                + delta[j] * second[pair_index(i, k)]
-                + delta[k] * second[pair_index(i, j)]
+                + delta[i] * second[PAIR_INDEX[j][k]]
+                + delta[j] * second[PAIR_INDEX[i][k]]
+                + delta[k] * second[PAIR_INDEX[i][j]]
                 + m * delta[i] * delta[j] * delta[k];
         }
     }
@@ -204,14 +231,14 @@ impl Moments {
         })
     }
 
-    /// The node as the far-field kernel takes it.
-    pub fn node_side(&self) -> NodeSide<f64> {
-        NodeSide {
-            mass: self.mass,
-            quad: self.quadrupole(),
-            oct: self.third,
-            oct_trace: self.third_trace(),
-        }
+    /// The node as the far-field kernel takes it, flat: see [`NodeSide::from_fields`].
+    pub fn fields(&self) -> [f64; NODE_FIELDS] {
+        let mut f = [0.0; NODE_FIELDS];
+        f[0] = self.mass;
+        f[1..7].copy_from_slice(&self.quadrupole());
+        f[7..17].copy_from_slice(&self.third);
+        f[17..].copy_from_slice(&self.third_trace());
+        f
     }
 
     /// T_i = M_ijj.
@@ -236,6 +263,19 @@ mod tests {
         softened_pair([3.0, 0.0, 0.0], 2.0, &side(1.0), &side(1.2), &mut acc);
         assert!((acc.acc[0] + 2.0 / 9.0).abs() < 1e-15);
         assert!((acc.phi + 2.0 / 3.0).abs() < 1e-15);
+        // the point-mass form is the same beyond 2 max(h_a, h_b), in any direction
+        let d = [1.1, -2.3, 0.9];
+        let (mut soft, mut point) = (GravityAcc::<f64>::default(), GravityAcc::<f64>::default());
+        softened_pair(d, 0.7, &side(0.9), &side(1.35), &mut soft);
+        point_pair(d, 0.7, &mut point);
+        for k in 0..3 {
+            assert!((soft.acc[k] - point.acc[k]).abs() < 1e-15 * soft.acc[k].abs().max(1e-3));
+        }
+        assert!((soft.phi - point.phi).abs() < 1e-15);
+        // and both differ inside it
+        let mut near = GravityAcc::<f64>::default();
+        softened_pair(d, 0.7, &side(0.9), &side(2.0), &mut near);
+        assert!((near.phi - point.phi).abs() > 1e-3);
         let (mut ab, mut ba) = (GravityAcc::<f64>::default(), GravityAcc::<f64>::default());
         let d = [0.3, -0.5, 0.7];
         softened_pair(d, 1.0, &side(0.6), &side(0.9), &mut ab);
@@ -244,6 +284,13 @@ mod tests {
             assert!((ab.acc[k] + ba.acc[k]).abs() < 1e-15);
         }
         assert!((ab.phi - ba.phi).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_pair_index_table_inverts_the_pairs() {
+        for (k, &(i, j)) in PAIRS.iter().enumerate() {
+            assert_eq!((PAIR_INDEX[i][j], PAIR_INDEX[j][i]), (k, k));
+        }
     }
 
     #[test]
@@ -271,7 +318,7 @@ mod tests {
             let y = std::array::from_fn(|k| x[k] - m.com[k]);
             m.add_point(mass, y);
         }
-        (m.com, m.node_side())
+        (m.com, NodeSide::from_fields(m.fields()))
     }
 
     #[test]
@@ -356,6 +403,29 @@ mod tests {
         for k in 0..3 {
             let s = batch.acc[k].sum();
             assert!((s - scalar.acc[k]).abs() <= 1e-14 * scalar.acc[k].abs());
+        }
+        assert!((batch.phi.sum() - scalar.phi).abs() <= 1e-14 * scalar.phi.abs());
+        // point masses, one lane of them padding (zero mass at zero separation)
+        let mut m_pad = m.clone();
+        m_pad[n - 1] = 0.0;
+        let mut d_pad = d.clone();
+        for dk in &mut d_pad {
+            dk[n - 1] = 0.0;
+        }
+        let mut scalar = GravityAcc::<f64>::default();
+        for i in 0..n {
+            point_pair(
+                [d_pad[0][i], d_pad[1][i], d_pad[2][i]],
+                m_pad[i],
+                &mut scalar,
+            );
+        }
+        let mut batch = GravityAcc::<Simd>::default();
+        let ds = std::array::from_fn(|k| Simd::load(&d_pad[k], 0));
+        point_pair(ds, Simd::load(&m_pad, 0), &mut batch);
+        for k in 0..3 {
+            let s = batch.acc[k].sum();
+            assert!(s.is_finite() && (s - scalar.acc[k]).abs() <= 1e-14 * scalar.acc[k].abs());
         }
         assert!((batch.phi.sum() - scalar.phi).abs() <= 1e-14 * scalar.phi.abs());
     }
