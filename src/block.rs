@@ -32,6 +32,9 @@ use std::time::Instant;
 /// Ticks in a block: the step of bin 0.
 const BLOCK_TICKS: u64 = 1 << (MAX_BIN + 1);
 
+/// Particles per chunk of [`GasSteps::predict`].
+const PREDICT_CHUNK: usize = 1024;
+
 /// Bins a particle may differ from its neighbours by under the limiter (a factor 2² = 4).
 const LIMITER_BINS: u32 = 2;
 
@@ -181,46 +184,68 @@ impl GasSteps {
     /// Predicts every particle to `tick`: x, h, ρ(h) and the evolved variables (exactly the
     /// RKF1(2) predictor at a midpoint and update at an end); with `full` false only x and
     /// v, for a tick of the sinks alone (their pull and their accretion read nothing else,
-    /// and every prediction starts afresh from the step's start values).
+    /// and every prediction starts afresh from the step's start values). This touches every
+    /// particle on every tick and is bound by memory traffic, so it works in chunks whose
+    /// weights stay in cache while each array of the chunk is predicted.
     fn predict(&self, p: &mut Particles, prm: &RunParams, tick: u64, unit: f64, full: bool) {
-        let w: Vec<(f64, f64, f64, f64)> = self
-            .phase
-            .par_iter()
-            .map(|ph| ph.weights(tick, unit))
-            .collect();
-        for d in 0..3 {
-            let [v0, a1, _] = &self.vars[d];
-            p.pos[d].par_iter_mut().enumerate().for_each(|(i, x)| {
-                let (tau, w1, w2, half) = w[i];
-                let v_mid = v0[i] + half * a1[i];
-                *x = self.x0[d][i] + tau * (w1 * v0[i] + w2 * v_mid);
-            });
-        }
-        let motion = if full { usize::MAX } else { 3 };
+        let weights = |start: usize, len: usize| -> Vec<(f64, f64, f64, f64)> {
+            self.phase[start..start + len]
+                .iter()
+                .map(|ph| ph.weights(tick, unit))
+                .collect()
+        };
         let hfact = prm.density.hfact;
         let [d0, d2] = &self.divv;
-        if full {
-            p.h.par_iter_mut()
-                .zip(p.rho.par_iter_mut())
-                .zip(&p.mass)
-                .enumerate()
-                .for_each(|(i, ((h, rho), m))| {
-                    let (tau, w1, w2, _) = w[i];
-                    *h = self.h0[i] * (tau * (w1 * d0[i] + w2 * d2[i]) / 3.0).exp();
-                    *rho = m * (hfact / *h).powi(3);
-                });
-        }
-        for ((y, _, _), ([y0, k1, k2], bounds)) in evolved(p, prm)
-            .into_iter()
-            .zip(self.vars.iter().zip(&self.bounds))
-            .take(motion)
-        {
-            let (lo, hi) = bounds.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
-            y.par_iter_mut().enumerate().for_each(|(i, y)| {
-                let (tau, w1, w2, _) = w[i];
-                *y = (y0[i] + tau * (w1 * k1[i] + w2 * k2[i])).clamp(lo, hi);
+        let [x, y, z] = &mut p.pos;
+        x.par_chunks_mut(PREDICT_CHUNK)
+            .zip(y.par_chunks_mut(PREDICT_CHUNK))
+            .zip(z.par_chunks_mut(PREDICT_CHUNK))
+            .zip(p.h.par_chunks_mut(PREDICT_CHUNK))
+            .zip(p.rho.par_chunks_mut(PREDICT_CHUNK))
+            .enumerate()
+            .for_each(|(c, ((((x, y), z), h), rho))| {
+                let start = c * PREDICT_CHUNK;
+                let w = weights(start, x.len());
+                for (d, xd) in [x, y, z].into_iter().enumerate() {
+                    let [v0, a1, _] = &self.vars[d];
+                    for (j, xd) in xd.iter_mut().enumerate() {
+                        let (i, (tau, w1, w2, half)) = (start + j, w[j]);
+                        let v_mid = v0[i] + half * a1[i];
+                        *xd = self.x0[d][i] + tau * (w1 * v0[i] + w2 * v_mid);
+                    }
+                }
+                if full {
+                    for (j, (h, rho)) in h.iter_mut().zip(rho.iter_mut()).enumerate() {
+                        let (i, (tau, w1, w2, _)) = (start + j, w[j]);
+                        *h = self.h0[i] * (tau * (w1 * d0[i] + w2 * d2[i]) / 3.0).exp();
+                        *rho = p.mass[i] * (hfact / *h).powi(3);
+                    }
+                }
             });
+        // the evolved variables (only the velocities on a sinks' tick), chunk by chunk
+        let motion = if full { usize::MAX } else { 3 };
+        let n_chunks = p.len().div_ceil(PREDICT_CHUNK);
+        let mut chunks: Vec<Vec<(usize, &mut [f64])>> = (0..n_chunks).map(|_| Vec::new()).collect();
+        for (v, (y, _, _)) in evolved(p, prm).into_iter().enumerate().take(motion) {
+            for (c, ys) in y.chunks_mut(PREDICT_CHUNK).enumerate() {
+                chunks[c].push((v, ys));
+            }
         }
+        chunks.into_par_iter().enumerate().for_each(|(c, arrays)| {
+            let start = c * PREDICT_CHUNK;
+            let Some(len) = arrays.first().map(|(_, ys)| ys.len()) else {
+                return;
+            };
+            let w = weights(start, len);
+            for (v, ys) in arrays {
+                let [y0, k1, k2] = &self.vars[v];
+                let (lo, hi) = self.bounds[v].unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+                for (j, y) in ys.iter_mut().enumerate() {
+                    let (i, (tau, w1, w2, _)) = (start + j, w[j]);
+                    *y = (y0[i] + tau * (w1 * k1[i] + w2 * k2[i])).clamp(lo, hi);
+                }
+            }
+        });
     }
 
     /// Keeps the current derivatives of the particles at their midpoint as k2.

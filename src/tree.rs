@@ -161,71 +161,88 @@ fn norm(x: [f64; 3]) -> f64 {
 impl Tree {
     /// Multipoles of every node at the particles' current positions: exact sums over the
     /// leaves, then the parallel-axis theorem bottom-up. The size is the smaller of the
-    /// children's bound and the distance to the farthest corner of the box.
+    /// children's bound and the distance to the farthest corner of the box. The groups'
+    /// subtrees are independent and done in parallel, then the nodes above them.
     pub fn moments(&self, parts: &Particles) -> Vec<Moments> {
         let mut out = vec![Moments::default(); self.nodes.len()];
-        let leaf: Vec<Moments> = self
-            .leaves
+        let subtrees: Vec<Vec<Moments>> = self
+            .groups
             .par_iter()
-            .map(|&l| {
-                let n = &self.nodes[l];
-                let mut m = Moments::default();
-                for i in n.start..n.end {
-                    m.mass += parts.mass[i];
-                    for d in 0..3 {
-                        m.com[d] += parts.mass[i] * parts.pos[d][i];
-                    }
+            .map(|&g| {
+                let mut local = vec![Moments::default(); self.nodes[g].next - g];
+                for i in (g..self.nodes[g].next).rev() {
+                    local[i - g] = self.node_moments(i, parts, &local, g);
                 }
-                m.com = m.com.map(|c| c / m.mass);
-                for i in n.start..n.end {
-                    let x = std::array::from_fn(|d| parts.pos[d][i] - m.com[d]);
-                    m.add_point(parts.mass[i], x);
-                    m.size = m.size.max(norm(x));
-                }
-                m
+                local
             })
             .collect();
-        for (&l, m) in self.leaves.iter().zip(leaf) {
-            out[l] = m;
+        for (&g, local) in self.groups.iter().zip(subtrees) {
+            out[g..g + local.len()].copy_from_slice(&local);
         }
         for i in (0..self.nodes.len()).rev() {
-            let node = &self.nodes[i];
-            if node.leaf {
-                continue;
+            let n = &self.nodes[i];
+            if n.end - n.start > GROUP_SIZE {
+                out[i] = self.node_moments(i, parts, &out, 0);
             }
-            let children = || {
-                let mut c = i + 1;
-                std::iter::from_fn(move || {
-                    (c < node.next).then(|| {
-                        let me = c;
-                        c = self.nodes[c].next;
-                        me
-                    })
-                })
-            };
-            let mut m = Moments::default();
-            for c in children() {
-                m.mass += out[c].mass;
+        }
+        out
+    }
+
+    /// The multipoles of node i, from its particles if it is a leaf, else from its
+    /// children's, read from `done[child − offset]`.
+    fn node_moments(
+        &self,
+        i: usize,
+        parts: &Particles,
+        done: &[Moments],
+        offset: usize,
+    ) -> Moments {
+        let node = &self.nodes[i];
+        let mut m = Moments::default();
+        if node.leaf {
+            for j in node.start..node.end {
+                m.mass += parts.mass[j];
                 for d in 0..3 {
-                    m.com[d] += out[c].mass * out[c].com[d];
+                    m.com[d] += parts.mass[j] * parts.pos[d][j];
                 }
             }
             m.com = m.com.map(|c| c / m.mass);
-            for c in children() {
-                let child = out[c];
-                let delta = std::array::from_fn(|d| child.com[d] - m.com[d]);
-                m.add_shifted(child.mass, delta, &child.second, &child.third);
-                m.size = m.size.max(norm(delta) + child.size);
+            for j in node.start..node.end {
+                let x = std::array::from_fn(|d| parts.pos[d][j] - m.com[d]);
+                m.add_point(parts.mass[j], x);
+                m.size = m.size.max(norm(x));
             }
-            let corner = std::array::from_fn(|d| {
-                (node.hi[d] - m.com[d])
-                    .abs()
-                    .max((m.com[d] - node.lo[d]).abs())
-            });
-            m.size = m.size.min(norm(corner));
-            out[i] = m;
+            return m;
         }
-        out
+        let children = || {
+            let mut c = i + 1;
+            std::iter::from_fn(move || {
+                (c < node.next).then(|| {
+                    let me = c;
+                    c = self.nodes[c].next;
+                    &done[me - offset]
+                })
+            })
+        };
+        for child in children() {
+            m.mass += child.mass;
+            for d in 0..3 {
+                m.com[d] += child.mass * child.com[d];
+            }
+        }
+        m.com = m.com.map(|c| c / m.mass);
+        for child in children() {
+            let delta = std::array::from_fn(|d| child.com[d] - m.com[d]);
+            m.add_shifted(child.mass, delta, &child.second, &child.third);
+            m.size = m.size.max(norm(delta) + child.size);
+        }
+        let corner = std::array::from_fn(|d| {
+            (node.hi[d] - m.com[d])
+                .abs()
+                .max((m.com[d] - node.lo[d]).abs())
+        });
+        m.size = m.size.min(norm(corner));
+        m
     }
 }
 
