@@ -7,6 +7,8 @@ use crate::eos::pressure_sound_speed;
 use crate::params::{EosKind, RunParams, SinkParams};
 use crate::particles::{Active, Particles};
 use lodestar_kernels::cubic::{self, phi_and_dphi};
+use lodestar_kernels::gravity::{point_pair, softened_pair, GravityAcc, SofteningSide};
+use lodestar_kernels::{Lane, Simd};
 use rayon::prelude::*;
 
 /// The sinks, as a structure of arrays.
@@ -120,6 +122,22 @@ fn point_mass(r: f64, h: f64) -> (f64, f64) {
     }
 }
 
+/// The pull of gas particles at separations d = r_sink − r_b on a sink of softening
+/// length `h_soft`: Newtonian for h_soft = 0, else the cubic-spline softened point mass
+/// (the softened pair with h the sink's on both sides and no grad-h term), as [`point_mass`].
+#[inline(always)]
+fn gas_on_sink<L: Lane>(d: [L; 3], mb: L, h_soft: f64, acc: &mut GravityAcc<L>) {
+    if h_soft > 0.0 {
+        let side = SofteningSide {
+            h_inv: L::splat(1.0 / h_soft),
+            zeta_omega: L::splat(0.0),
+        };
+        softened_pair(d, mb, &side, &side, acc);
+    } else {
+        point_pair(d, mb, acc);
+    }
+}
+
 /// Sink–gas and sink–sink gravity (spec §9: unsoftened, as sphNG, unless a sink has a
 /// softening length, which then applies to its pairs). Adds to the active gas particles'
 /// accelerations and potentials and sets the sinks' accelerations and potentials. Sums over gas run in fixed
@@ -131,15 +149,19 @@ pub fn sink_gravity(p: &mut Particles, active: Active) {
     }
     let sinks = std::mem::take(&mut p.sinks);
     // gas feels every sink
-    let gas_terms: Vec<([f64; 3], f64)> = (0..p.len())
-        .into_par_iter()
-        .map(|i| {
+    let [ax, ay, az] = &mut p.acc;
+    ax.par_iter_mut()
+        .zip(ay.par_iter_mut())
+        .zip(az.par_iter_mut())
+        .zip(p.gpot.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (((ax, ay), az), gpot))| {
+            if !active.has(i) {
+                return;
+            }
             let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
             let mut a = [0.0; 3];
             let mut phi = 0.0;
-            if !active.has(i) {
-                return (a, phi);
-            }
             for s in 0..ns {
                 let d = sub(x, sinks.position(s));
                 let (g, f) = point_mass(dot(d, d).sqrt(), sinks.h_soft[s]);
@@ -148,19 +170,13 @@ pub fn sink_gravity(p: &mut Particles, active: Active) {
                 }
                 phi += sinks.mass[s] * f;
             }
-            (a, phi)
-        })
-        .collect();
-    for (i, (a, phi)) in gas_terms.into_iter().enumerate() {
-        if !active.has(i) {
-            continue;
-        }
-        for d in 0..3 {
-            p.acc[d][i] += a[d];
-        }
-        p.gpot[i] += phi;
-    }
-    // each sink feels the gas and the other sinks
+            *ax += a[0];
+            *ay += a[1];
+            *az += a[2];
+            *gpot += phi;
+        });
+    // each sink feels the gas (in SIMD batches: every particle, every tick) and the other
+    // sinks
     const CHUNK: usize = 4096;
     let mut sinks = sinks;
     for s in 0..ns {
@@ -170,21 +186,22 @@ pub fn sink_gravity(p: &mut Particles, active: Active) {
             .into_par_iter()
             .step_by(CHUNK)
             .map(|start| {
-                let mut a = [0.0; 3];
-                let mut phi = 0.0;
-                for i in start..(start + CHUNK).min(p.len()) {
-                    let d = [
-                        xs[0] - p.pos[0][i],
-                        xs[1] - p.pos[1][i],
-                        xs[2] - p.pos[2][i],
-                    ];
-                    let (g, f) = point_mass(dot(d, d).sqrt(), hs);
-                    for k in 0..3 {
-                        a[k] -= p.mass[i] * g * d[k];
-                    }
-                    phi += p.mass[i] * f;
+                let end = (start + CHUNK).min(p.len());
+                let batches = start + (end - start) / Simd::WIDTH * Simd::WIDTH;
+                let mut batch = GravityAcc::<Simd>::default();
+                for i in (start..batches).step_by(Simd::WIDTH) {
+                    let d = std::array::from_fn(|k| Simd::splat(xs[k]) - Simd::load(&p.pos[k], i));
+                    gas_on_sink(d, Simd::load(&p.mass, i), hs, &mut batch);
                 }
-                (a, phi)
+                let mut rest = GravityAcc::<f64>::default();
+                for i in batches..end {
+                    let d = std::array::from_fn(|k| xs[k] - p.pos[k][i]);
+                    gas_on_sink(d, p.mass[i], hs, &mut rest);
+                }
+                (
+                    std::array::from_fn(|k| batch.acc[k].sum() + rest.acc[k]),
+                    batch.phi.sum() + rest.phi,
+                )
             })
             .collect();
         let mut a = [0.0; 3];

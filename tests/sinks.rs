@@ -454,3 +454,68 @@ fn without_self_gravity_the_potential_is_the_sinks_at_every_evaluation() {
         );
     }
 }
+
+/// Sink–gas gravity is equal and opposite: the gas's pull on the sinks (summed in SIMD
+/// batches, with a remainder) against each particle's pull from them (scalar), for an
+/// unsoftened sink and a softened one with gas inside its softening length; and the
+/// sinks' acceleration is the direct sum.
+#[test]
+fn sink_gas_gravity_is_equal_and_opposite() {
+    use lodestar::sinks::sink_gravity;
+    let (mut p, _) = lodestar::setup::gravity::sink_accretion(1003, 0.2, 0.05, 1.0, 1.0).unwrap();
+    // an odd count, so that the batches leave a remainder
+    let keep: Vec<bool> = (0..p.len()).map(|i| i % 97 != 5).collect();
+    p.retain(&keep);
+    assert!(p.len() % 8 != 0);
+    p.sinks
+        .push(99, 0.1, [0.6, -0.4, 0.2], [0.0; 3], 0.02, 0.25, 0.0);
+    for a in p.acc.iter_mut() {
+        a.fill(0.0);
+    }
+    p.gpot.fill(0.0);
+    sink_gravity(&mut p, Active::All);
+    let sk = &p.sinks;
+    assert_eq!(sk.len(), 2);
+    let inside = (0..p.len())
+        .filter(|&i| {
+            let d: f64 = (0..3).map(|k| (p.pos[k][i] - sk.pos[k][1]).powi(2)).sum();
+            d.sqrt() < 2.0 * sk.h_soft[1]
+        })
+        .count();
+    assert!(
+        inside > 10,
+        "gas inside the softened sink's kernel: {inside}"
+    );
+    let mut scale = 0.0;
+    for k in 0..3 {
+        let gas: f64 = (0..p.len()).map(|i| p.mass[i] * p.acc[k][i]).sum();
+        let sinks: f64 = (0..sk.len()).map(|s| sk.mass[s] * sk.acc[k][s]).sum();
+        scale += (0..p.len())
+            .map(|i| (p.mass[i] * p.acc[k][i]).abs())
+            .sum::<f64>();
+        assert!(
+            (gas + sinks).abs() < 1e-12 * scale,
+            "Σ m a along {k}: gas {gas:.6e}, sinks {sinks:.6e}"
+        );
+    }
+    // the unsoftened sink's pull from the gas, directly
+    for k in 0..3 {
+        let direct: f64 = (0..p.len())
+            .map(|i| {
+                let d: [f64; 3] = std::array::from_fn(|c| sk.pos[c][0] - p.pos[c][i]);
+                let r = d.iter().map(|x| x * x).sum::<f64>().sqrt();
+                -p.mass[i] * d[k] / (r * r * r)
+            })
+            .sum::<f64>()
+            - {
+                let d: [f64; 3] = std::array::from_fn(|c| sk.pos[c][0] - sk.pos[c][1]);
+                let r = d.iter().map(|x| x * x).sum::<f64>().sqrt();
+                sk.mass[1] * d[k] / (r * r * r)
+            };
+        assert!(
+            (sk.acc[k][0] - direct).abs() < 1e-12 * direct.abs().max(1e-3),
+            "{} vs {direct}",
+            sk.acc[k][0]
+        );
+    }
+}
