@@ -5,10 +5,10 @@
 //! pair can overlap in the softening (sphNG's criterion, spec §8); otherwise it is opened,
 //! and the particles of opened leaves are summed directly: with the softened kernel if they
 //! may lie within 2 max(h_a, h_b) of a point of the box, as point masses if not (the
-//! softened kernel is Newtonian there). The box is the node's whichever of its particles
-//! are active, so that a particle's gravity does not depend on which others are. With θ = 0
-//! every pair is direct, which is the direct sum. Gather form: results do not depend on the
-//! thread count.
+//! softened kernel is Newtonian there). The box is always the whole node's, whichever of
+//! its particles are active, so that a particle's gravity does not depend on which others
+//! are. With θ = 0 every pair is direct, which is the direct sum. Gather form: results do
+//! not depend on the thread count.
 
 use crate::params::{Domain, GravityBoundary, GravityParams};
 use crate::particles::{Active, Particles};
