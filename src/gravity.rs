@@ -144,7 +144,7 @@ struct Sources<'b> {
     point_pos: [BVec<'b, f64>; 3],
     point_mass: BVec<'b, f64>,
     node_pos: [BVec<'b, f64>; 3],
-    /// the accepted nodes, and their [`Moments::fields`] once the walk is done
+    /// the accepted nodes (unpadded), and their [`Moments::fields`] once the walk is done
     node_index: BVec<'b, usize>,
     node_fields: [BVec<'b, f64>; NODE_FIELDS],
 }
@@ -177,23 +177,31 @@ fn gravity_group<L: Lane>(
         node_index: BVec::new_in(bump),
         node_fields: std::array::from_fn(|_| BVec::new_in(bump)),
     };
+    // a source position relative to the group centre (nearest image when wrapping), its
+    // squared distance from the group box, and whether everything within `extent` of it
+    // has that same image as nearest from every point of the box (with the minimum image,
+    // a node's multipoles or a point mass are otherwise not what the direct sum sees)
+    let relative = |x: [f64; 3]| -> [f64; 3] {
+        std::array::from_fn(|d| wrap(x[d] - gc[d], size[d], periodic))
+    };
+    let gap2 = |rel: &[f64; 3]| -> f64 {
+        (0..3)
+            .map(|d| (rel[d].abs() - gh[d]).max(0.0).powi(2))
+            .sum()
+    };
+    let one_image = |rel: &[f64; 3], extent: f64| {
+        !periodic || (0..3).all(|d| rel[d].abs() + extent + gh[d] < 0.5 * size[d])
+    };
     let mut node = 0;
     while node < tree.nodes.len() {
         let n = &tree.nodes[node];
         let m = &moments[node];
-        let rel: [f64; 3] = std::array::from_fn(|d| wrap(m.com[d] - gc[d], size[d], periodic));
+        let rel = relative(m.com);
         // distance from the node's centre of mass to the nearest point of the group box
-        let gap2: f64 = (0..3)
-            .map(|d| (rel[d].abs() - gh[d]).max(0.0).powi(2))
-            .sum();
-        let d_min = gap2.sqrt();
+        let d_min = gap2(&rel).sqrt();
         let contains_group = n.start < g.end && g.start < n.end;
-        // with the minimum image, every particle of the node must have the image of its
-        // centre of mass as nearest image from every point of the group, or the multipoles
-        // would not be those of what the direct sum sees
-        let one_image = !periodic || (0..3).all(|d| rel[d].abs() + m.size + gh[d] < 0.5 * size[d]);
         let far = !contains_group
-            && one_image
+            && one_image(&rel, m.size)
             && m.size < prm.theta * d_min
             && d_min >= m.size + 2.0 * g.hmax.max(n.hmax);
         if far {
@@ -204,13 +212,8 @@ fn gravity_group<L: Lane>(
             node = n.next;
         } else if n.leaf {
             for j in n.start..n.end {
-                let rel: [f64; 3] =
-                    std::array::from_fn(|d| wrap(parts.pos[d][j] - gc[d], size[d], periodic));
-                let gap2: f64 = (0..3)
-                    .map(|d| (rel[d].abs() - gh[d]).max(0.0).powi(2))
-                    .sum();
-                let one_image = !periodic || (0..3).all(|d| rel[d].abs() + gh[d] < 0.5 * size[d]);
-                if one_image && gap2 >= (2.0 * g.hmax.max(parts.h[j])).powi(2) {
+                let rel = relative([parts.pos[0][j], parts.pos[1][j], parts.pos[2][j]]);
+                if one_image(&rel, 0.0) && gap2(&rel) >= (2.0 * g.hmax.max(parts.h[j])).powi(2) {
                     for d in 0..3 {
                         src.point_pos[d].push(rel[d]);
                     }
@@ -246,11 +249,10 @@ fn gravity_group<L: Lane>(
     for (k, field) in src.node_fields.iter_mut().enumerate() {
         field.extend(src.node_index.iter().map(|&n| ctx.node_fields[n][k]));
     }
-    while !src.node_index.len().is_multiple_of(L::WIDTH) {
+    while !src.node_pos[0].len().is_multiple_of(L::WIDTH) {
         for d in 0..3 {
             src.node_pos[d].push(FAR);
         }
-        src.node_index.push(usize::MAX);
         for field in &mut src.node_fields {
             field.push(0.0);
         }
@@ -286,7 +288,7 @@ fn gravity_group<L: Lane>(
                 });
                 point_pair(d, L::load(&src.point_mass, c), &mut acc);
             }
-            for c in (0..src.node_index.len()).step_by(L::WIDTH) {
+            for c in (0..src.node_pos[0].len()).step_by(L::WIDTH) {
                 let d = std::array::from_fn(|k| {
                     min_image(xa_l[k] - L::load(&src.node_pos[k], c), periods[k])
                 });
@@ -304,7 +306,7 @@ fn gravity_group<L: Lane>(
     let stats = GravityStats {
         pairs: count * src.mass.len() as u64,
         points: count * src.point_mass.len() as u64,
-        nodes: count * src.node_index.len() as u64,
+        nodes: count * src.node_pos[0].len() as u64,
     };
     (out, stats)
 }

@@ -179,6 +179,8 @@ impl Tree {
         for (&g, local) in self.groups.iter().zip(subtrees) {
             out[g..g + local.len()].copy_from_slice(&local);
         }
+        // the nodes above the groups: those of more than GROUP_SIZE particles, as `split`
+        // defines the groups
         for i in (0..self.nodes.len()).rev() {
             let n = &self.nodes[i];
             if n.end - n.start > GROUP_SIZE {
