@@ -111,30 +111,20 @@ pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-/// Acceleration factor g(r) (a = −m g(r) d) and potential φ(r) (Φ = m φ) of a point mass
-/// softened with the cubic-spline kernel of length h, or plain Newtonian for h = 0.
-fn point_mass(r: f64, h: f64) -> (f64, f64) {
-    if h > 0.0 && r < 2.0 * h {
-        let (phi, dphi) = phi_and_dphi(r / h);
-        (dphi / (h * h * r.max(1e-300)), phi / h)
-    } else {
-        (1.0 / (r * r * r), -1.0 / r)
-    }
-}
-
-/// The pull of gas particles at separations d = r_sink − r_b on a sink of softening
-/// length `h_soft`: Newtonian for h_soft = 0, else the cubic-spline softened point mass
-/// (the softened pair with h the sink's on both sides and no grad-h term), as [`point_mass`].
+/// Adds the pull of point masses m at separations d = r_target − r_source, softened with the
+/// cubic-spline kernel of length `h_soft` (the softened pair with that h on both sides and no
+/// grad-h term), or plain Newtonian for h_soft = 0: every sink–gas and sink–sink pair, on
+/// either side, and in SIMD batches for the gas's pull on a sink.
 #[inline(always)]
-fn gas_on_sink<L: Lane>(d: [L; 3], mb: L, h_soft: f64, acc: &mut GravityAcc<L>) {
+fn point_source<L: Lane>(d: [L; 3], m: L, h_soft: f64, acc: &mut GravityAcc<L>) {
     if h_soft > 0.0 {
         let side = SofteningSide {
             h_inv: L::splat(1.0 / h_soft),
             zeta_omega: L::splat(0.0),
         };
-        softened_pair(d, mb, &side, &side, acc);
+        softened_pair(d, m, &side, &side, acc);
     } else {
-        point_pair(d, mb, acc);
+        point_pair(d, m, acc);
     }
 }
 
@@ -160,20 +150,15 @@ pub fn sink_gravity(p: &mut Particles, active: Active) {
                 return;
             }
             let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
-            let mut a = [0.0; 3];
-            let mut phi = 0.0;
+            let mut pull = GravityAcc::<f64>::default();
             for s in 0..ns {
                 let d = sub(x, sinks.position(s));
-                let (g, f) = point_mass(dot(d, d).sqrt(), sinks.h_soft[s]);
-                for k in 0..3 {
-                    a[k] -= sinks.mass[s] * g * d[k];
-                }
-                phi += sinks.mass[s] * f;
+                point_source(d, sinks.mass[s], sinks.h_soft[s], &mut pull);
             }
-            *ax += a[0];
-            *ay += a[1];
-            *az += a[2];
-            *gpot += phi;
+            *ax += pull.acc[0];
+            *ay += pull.acc[1];
+            *az += pull.acc[2];
+            *gpot += pull.phi;
         });
     // each sink feels the gas (in SIMD batches: every particle, every tick) and the other
     // sinks
@@ -191,12 +176,12 @@ pub fn sink_gravity(p: &mut Particles, active: Active) {
                 let mut batch = GravityAcc::<Simd>::default();
                 for i in (start..batches).step_by(Simd::WIDTH) {
                     let d = std::array::from_fn(|k| Simd::splat(xs[k]) - Simd::load(&p.pos[k], i));
-                    gas_on_sink(d, Simd::load(&p.mass, i), hs, &mut batch);
+                    point_source(d, Simd::load(&p.mass, i), hs, &mut batch);
                 }
                 let mut rest = GravityAcc::<f64>::default();
                 for i in batches..end {
                     let d = std::array::from_fn(|k| xs[k] - p.pos[k][i]);
-                    gas_on_sink(d, p.mass[i], hs, &mut rest);
+                    point_source(d, p.mass[i], hs, &mut rest);
                 }
                 (
                     std::array::from_fn(|k| batch.acc[k].sum() + rest.acc[k]),
@@ -204,26 +189,21 @@ pub fn sink_gravity(p: &mut Particles, active: Active) {
                 )
             })
             .collect();
-        let mut a = [0.0; 3];
-        let mut phi = 0.0;
+        let mut pull = GravityAcc::<f64>::default();
         for (pa, pp) in partial {
             for k in 0..3 {
-                a[k] += pa[k];
+                pull.acc[k] += pa[k];
             }
-            phi += pp;
+            pull.phi += pp;
         }
         for t in (0..ns).filter(|&t| t != s) {
             let d = sub(xs, sinks.position(t));
-            let (g, f) = point_mass(dot(d, d).sqrt(), hs.max(sinks.h_soft[t]));
-            for k in 0..3 {
-                a[k] -= sinks.mass[t] * g * d[k];
-            }
-            phi += sinks.mass[t] * f;
+            point_source(d, sinks.mass[t], hs.max(sinks.h_soft[t]), &mut pull);
         }
         for d in 0..3 {
-            sinks.acc[d][s] = a[d];
+            sinks.acc[d][s] = pull.acc[d];
         }
-        sinks.gpot[s] = phi;
+        sinks.gpot[s] = pull.phi;
     }
     p.sinks = sinks;
 }

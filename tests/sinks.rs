@@ -456,7 +456,7 @@ fn without_self_gravity_the_potential_is_the_sinks_at_every_evaluation() {
 }
 
 /// Sink–gas gravity is equal and opposite: the gas's pull on the sinks (summed in SIMD
-/// batches, with a remainder) against each particle's pull from them (scalar), for an
+/// batches, with a remainder) against each particle's pull from them (one lane at a time), for an
 /// unsoftened sink and a softened one with gas inside its softening length; and the
 /// sinks' acceleration is the direct sum.
 #[test]
