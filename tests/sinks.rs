@@ -457,8 +457,8 @@ fn without_self_gravity_the_potential_is_the_sinks_at_every_evaluation() {
 
 /// Sink–gas gravity is equal and opposite: the gas's pull on the sinks (summed in SIMD
 /// batches, with a remainder) against each particle's pull from them (one lane at a time), for an
-/// unsoftened sink and a softened one with gas inside its softening length; and the
-/// sinks' acceleration is the direct sum.
+/// unsoftened sink and a softened one with gas inside its softening length; and each
+/// sink's acceleration is the direct sum with the cubic spline's softened force.
 #[test]
 fn sink_gas_gravity_is_equal_and_opposite() {
     use lodestar::sinks::sink_gravity;
@@ -498,24 +498,39 @@ fn sink_gas_gravity_is_equal_and_opposite() {
             "Σ m a along {k}: gas {gas:.6e}, sinks {sinks:.6e}"
         );
     }
-    // the unsoftened sink's pull from the gas, directly
-    for k in 0..3 {
-        let direct: f64 = (0..p.len())
-            .map(|i| {
-                let d: [f64; 3] = std::array::from_fn(|c| sk.pos[c][0] - p.pos[c][i]);
-                let r = d.iter().map(|x| x * x).sum::<f64>().sqrt();
-                -p.mass[i] * d[k] / (r * r * r)
-            })
-            .sum::<f64>()
-            - {
-                let d: [f64; 3] = std::array::from_fn(|c| sk.pos[c][0] - sk.pos[c][1]);
-                let r = d.iter().map(|x| x * x).sum::<f64>().sqrt();
-                sk.mass[1] * d[k] / (r * r * r)
-            };
-        assert!(
-            (sk.acc[k][0] - direct).abs() < 1e-12 * direct.abs().max(1e-3),
-            "{} vs {direct}",
-            sk.acc[k][0]
-        );
+    // each sink's pull from the gas and the other sink, directly: g(r) = Φk'(r/h)/(h² r) inside
+    // 2h (the cubic spline's softened force, spec §1), 1/r³ beyond
+    let g = |r: f64, h: f64| {
+        if h > 0.0 && r < 2.0 * h {
+            lodestar_kernels::cubic::phi_and_dphi(r / h).1 / (h * h * r)
+        } else {
+            1.0 / (r * r * r)
+        }
+    };
+    for s in 0..2 {
+        let (xs, hs) = (sk.position(s), sk.h_soft[s]);
+        let pull = |x: [f64; 3], m: f64, h: f64, k: usize| {
+            let d: [f64; 3] = std::array::from_fn(|c| xs[c] - x[c]);
+            let r = d.iter().map(|x| x * x).sum::<f64>().sqrt();
+            -m * g(r, h) * d[k]
+        };
+        for k in 0..3 {
+            let gas: f64 = (0..p.len())
+                .map(|i| pull([p.pos[0][i], p.pos[1][i], p.pos[2][i]], p.mass[i], hs, k))
+                .sum();
+            let other = 1 - s;
+            let sink = pull(
+                sk.position(other),
+                sk.mass[other],
+                hs.max(sk.h_soft[other]),
+                k,
+            );
+            let direct = gas + sink;
+            assert!(
+                (sk.acc[k][s] - direct).abs() < 1e-12 * direct.abs().max(1e-3),
+                "sink {s}: {} vs {direct}",
+                sk.acc[k][s]
+            );
+        }
     }
 }
