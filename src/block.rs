@@ -495,7 +495,7 @@ impl Simulation {
                 // merged state)
                 let (tau, ..) = sinks.phase.weights(tick, unit);
                 let wanted = sink_error_step(&self.parts, &prm, &sinks.v0, &sinks.a1, tau);
-                let events = accrete(&mut self.parts, time);
+                let events = accrete(&mut self.parts, &prm.domain, time);
                 if sink_end || !events.is_empty() {
                     restart_sinks = Some(next_bin(sinks.phase.bin, wanted, tick, length));
                 }

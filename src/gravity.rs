@@ -37,7 +37,7 @@ pub struct GravityStats {
 }
 
 /// Whether separations wrap (periodic box with minimum image).
-fn wraps(domain: &Domain, g: &GravityParams) -> bool {
+pub(crate) fn wraps(domain: &Domain, g: &GravityParams) -> bool {
     domain.periodic && g.boundary == GravityBoundary::MinimumImage
 }
 

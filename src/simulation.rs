@@ -13,7 +13,7 @@ use crate::morton;
 use crate::neighbours::CandidateList;
 use crate::params::{Domain, RunParams};
 use crate::particles::{Active, Particles};
-use crate::sinks::{accrete, sink_gravity, try_create, Accretion};
+use crate::sinks::{accrete, sink_gravity, try_create, Accretion, Separation};
 use crate::snapshot::{self, list_snapshots, snapshot_path, IntegratorState};
 use crate::tree::Tree;
 use lodestar_kernels::Simd;
@@ -67,10 +67,11 @@ pub(crate) fn evaluate(
     active: Active,
 ) -> Result<(DensityStats, Vec<Option<CandidateList>>)> {
     let t0 = Instant::now();
+    let sink_sep = Separation::gravity(&params.domain, params.gravity.as_ref());
     if !active.any(0..parts.len()) {
         // a tick of the sinks' own step (it can be shorter than every gas step): they need
         // the pull of the gas where it now is, and no pass has anything to do
-        sink_gravity(parts, active);
+        sink_gravity(parts, active, sink_sep);
         counters.gravity_seconds += t0.elapsed().as_secs_f64();
         counters.evaluations += 1;
         return Ok((DensityStats::default(), vec![None; tree.groups.len()]));
@@ -110,7 +111,7 @@ pub(crate) fn evaluate(
             }
         }
     }
-    sink_gravity(parts, active);
+    sink_gravity(parts, active, sink_sep);
     let t5 = Instant::now();
     counters.evaluations += 1;
     counters.particle_updates += active.count(parts.len()) as u64;
@@ -153,8 +154,9 @@ impl Simulation {
         } = self.params.domain;
         if periodic && wrap {
             let size = self.params.domain.size();
+            let sinks = &mut self.parts.sinks.pos;
             for d in 0..3 {
-                for x in &mut self.parts.pos[d] {
+                for x in self.parts.pos[d].iter_mut().chain(sinks[d].iter_mut()) {
                     *x = min[d] + (*x - min[d]).rem_euclid(size[d]);
                 }
             }
@@ -273,7 +275,7 @@ impl Simulation {
     /// evaluation before the next step.
     fn sink_events(&mut self) {
         let n = self.parts.len();
-        let events = accrete(&mut self.parts, self.state.time);
+        let events = accrete(&mut self.parts, &self.params.domain, self.state.time);
         self.accretions.extend(events);
         if try_create(&mut self.parts, &self.params, self.state.time, Active::All).is_ok() {
             self.state.have_derivatives = false;

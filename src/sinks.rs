@@ -4,11 +4,11 @@
 //! and no pressure. They are few, so every sum over them is direct.
 
 use crate::eos::pressure_sound_speed;
-use crate::params::{EosKind, RunParams, SinkParams};
+use crate::params::{Domain, EosKind, GravityParams, RunParams, SinkParams};
 use crate::particles::{Active, Particles};
 use lodestar_kernels::cubic::{self, phi_and_dphi};
 use lodestar_kernels::gravity::{point_pair, softened_pair, GravityAcc, SofteningSide};
-use lodestar_kernels::{Lane, Simd};
+use lodestar_kernels::{min_image, Lane, Simd};
 use rayon::prelude::*;
 
 /// The sinks, as a structure of arrays.
@@ -92,6 +92,49 @@ impl Sinks {
     }
 }
 
+/// How separations from a sink are taken: to the nearest periodic image along each periodic
+/// axis, or as the positions give them. Accretion and creation measure distances as the
+/// hydrodynamics does ([`Separation::hydro`]); sink gravity as the gas's self-gravity does
+/// ([`Separation::gravity`]), so that a sink pulls and is pulled like a gas particle.
+#[derive(Clone, Copy, Debug)]
+pub struct Separation {
+    /// (L, 1/L) along the axes that wrap
+    periods: [Option<(f64, f64)>; 3],
+}
+
+impl Separation {
+    fn wrapping(domain: &Domain, wraps: bool) -> Self {
+        let size = domain.size();
+        Self {
+            periods: std::array::from_fn(|d| wraps.then(|| (size[d], 1.0 / size[d]))),
+        }
+    }
+
+    /// The hydrodynamics' distances: nearest image in a periodic box.
+    pub fn hydro(domain: &Domain) -> Self {
+        Self::wrapping(domain, domain.periodic)
+    }
+
+    /// Gravity's distances: nearest image in a periodic box with `gravity.boundary =
+    /// "minimum-image"` (spec §8), plain with "isolated"; the default boundary without
+    /// self-gravity.
+    pub fn gravity(domain: &Domain, gravity: Option<&GravityParams>) -> Self {
+        let gravity = gravity.copied().unwrap_or_default();
+        Self::wrapping(domain, crate::gravity::wraps(domain, &gravity))
+    }
+
+    /// a − b, a batch of lanes at a time.
+    #[inline(always)]
+    fn lanes<L: Lane>(&self, a: [L; 3], b: [L; 3]) -> [L; 3] {
+        std::array::from_fn(|d| min_image(a[d] - b[d], self.periods[d]))
+    }
+
+    /// a − b.
+    pub fn of(&self, a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+        self.lanes(a, b)
+    }
+}
+
 /// a × b.
 pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [
@@ -130,9 +173,10 @@ fn point_source<L: Lane>(d: [L; 3], m: L, h_soft: f64, acc: &mut GravityAcc<L>) 
 
 /// Sink–gas and sink–sink gravity (spec §9: unsoftened, as sphNG, unless a sink has a
 /// softening length, which then applies to its pairs). Adds to the active gas particles'
-/// accelerations and potentials and sets the sinks' accelerations and potentials. Sums over gas run in fixed
-/// chunks combined in order, so they do not depend on the thread count.
-pub fn sink_gravity(p: &mut Particles, active: Active) {
+/// accelerations and potentials and sets the sinks' accelerations and potentials, with the
+/// separations of `sep` ([`Separation::gravity`]). Sums over gas run in fixed chunks combined
+/// in order, so they do not depend on the thread count.
+pub fn sink_gravity(p: &mut Particles, active: Active, sep: Separation) {
     let ns = p.sinks.len();
     if ns == 0 {
         return;
@@ -152,7 +196,7 @@ pub fn sink_gravity(p: &mut Particles, active: Active) {
             let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
             let mut pull = GravityAcc::<f64>::default();
             for s in 0..ns {
-                let d = sub(x, sinks.position(s));
+                let d = sep.of(x, sinks.position(s));
                 point_source(d, sinks.mass[s], sinks.h_soft[s], &mut pull);
             }
             *ax += pull.acc[0];
@@ -175,12 +219,13 @@ pub fn sink_gravity(p: &mut Particles, active: Active) {
                 let batches = start + (end - start) / Simd::WIDTH * Simd::WIDTH;
                 let mut batch = GravityAcc::<Simd>::default();
                 for i in (start..batches).step_by(Simd::WIDTH) {
-                    let d = std::array::from_fn(|k| Simd::splat(xs[k]) - Simd::load(&p.pos[k], i));
+                    let x = std::array::from_fn(|k| Simd::load(&p.pos[k], i));
+                    let d = sep.lanes(xs.map(Simd::splat), x);
                     point_source(d, Simd::load(&p.mass, i), hs, &mut batch);
                 }
                 let mut rest = GravityAcc::<f64>::default();
                 for i in batches..end {
-                    let d = std::array::from_fn(|k| xs[k] - p.pos[k][i]);
+                    let d = sep.of(xs, [p.pos[0][i], p.pos[1][i], p.pos[2][i]]);
                     point_source(d, p.mass[i], hs, &mut rest);
                 }
                 (
@@ -197,7 +242,7 @@ pub fn sink_gravity(p: &mut Particles, active: Active) {
             pull.phi += pp;
         }
         for t in (0..ns).filter(|&t| t != s) {
-            let d = sub(xs, sinks.position(t));
+            let d = sep.of(xs, sinks.position(t));
             point_source(d, sinks.mass[t], hs.max(sinks.h_soft[t]), &mut pull);
         }
         for d in 0..3 {
@@ -229,11 +274,13 @@ struct Body {
     acc: [f64; 3],
 }
 
-/// Gas particle i as a [`Body`].
-fn gas_body(p: &Particles, i: usize) -> Body {
+/// Gas particle i as a [`Body`], at its image nearest `centre` (the sink or the clump's
+/// candidate it merges into).
+fn gas_body(p: &Particles, i: usize, centre: [f64; 3], sep: Separation) -> Body {
+    let rel = sep.of([p.pos[0][i], p.pos[1][i], p.pos[2][i]], centre);
     Body {
         mass: p.mass[i],
-        pos: [p.pos[0][i], p.pos[1][i], p.pos[2][i]],
+        pos: std::array::from_fn(|d| centre[d] + rel[d]),
         vel: [p.vel[0][i], p.vel[1][i], p.vel[2][i]],
         acc: [p.acc[0][i], p.acc[1][i], p.acc[2][i]],
     }
@@ -281,20 +328,22 @@ fn merge(sinks: &mut Sinks, s: usize, bodies: &[Body]) {
 }
 
 /// Unconditional accretion (paper §3, sphNG `iphase = 1`): every gas particle closer than
-/// r_acc to a sink is removed into the nearest such sink. Returns what was accreted.
-pub fn accrete(p: &mut Particles, time: f64) -> Vec<Accretion> {
+/// r_acc to a sink (nearest image in a periodic box) is removed into the nearest such sink.
+/// Returns what was accreted.
+pub fn accrete(p: &mut Particles, domain: &Domain, time: f64) -> Vec<Accretion> {
     let ns = p.sinks.len();
     if ns == 0 {
         return Vec::new();
     }
     let sinks = &p.sinks;
+    let sep = Separation::hydro(domain);
     let target: Vec<Option<usize>> = (0..p.len())
         .into_par_iter()
         .map(|i| {
             let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
             (0..ns)
                 .map(|s| {
-                    let d = sub(x, sinks.position(s));
+                    let d = sep.of(x, sinks.position(s));
                     (dot(d, d), s)
                 })
                 .filter(|&(r2, s)| r2 < sinks.r_acc[s] * sinks.r_acc[s])
@@ -313,7 +362,7 @@ pub fn accrete(p: &mut Particles, time: f64) -> Vec<Accretion> {
         mine.sort_unstable_by_key(|&i| p.id[i]);
         let (xs, vs) = (p.sinks.position(s), p.sinks.velocity(s));
         for i in mine {
-            let b = gas_body(p, i);
+            let b = gas_body(p, i, xs, sep);
             bodies.push(b);
             events.push(Accretion {
                 time,
@@ -392,10 +441,11 @@ pub fn creation_candidate(
     active: &dyn Fn(usize) -> bool,
 ) -> Result<(usize, Vec<usize>, ClumpEnergies), (Refusal, ClumpEnergies)> {
     let none = ClumpEnergies::default();
+    let sep = Separation::hydro(&prm.domain);
     let x_of = |i: usize| [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
     let far_from_sinks = |i: usize| {
         (0..p.sinks.len()).all(|s| {
-            let d = sub(x_of(i), p.sinks.position(s));
+            let d = sep.of(x_of(i), p.sinks.position(s));
             dot(d, d) >= sp.r_crit * sp.r_crit
         })
     };
@@ -409,7 +459,7 @@ pub fn creation_candidate(
     }
     let xc = x_of(cand);
     let within = |i: usize, r: f64| {
-        let d = sub(x_of(i), xc);
+        let d = sep.of(x_of(i), xc);
         dot(d, d) < r * r
     };
     let neighbours: Vec<usize> = (0..p.len())
@@ -430,7 +480,7 @@ pub fn creation_candidate(
     let mut e = ClumpEnergies::default();
     // ∇·a ∝ Σ_b m_b (a_b − a_c)·∇_c W(h̄) over the clump (sphNG `divai`)
     for &b in clump.iter().filter(|&&b| b != cand) {
-        let d = sub(xc, x_of(b));
+        let d = sep.of(xc, x_of(b));
         let r = dot(d, d).sqrt();
         let h_mean = 0.5 * (p.h[cand] + p.h[b]);
         let grad = cubic::dwdr(r, h_mean) / r;
@@ -443,7 +493,7 @@ pub fn creation_candidate(
     }
     let mut rot = [0.0; 3];
     for &b in &clump {
-        let dx = sub(x_of(b), xc);
+        let dx = sep.of(x_of(b), xc);
         let dv = sub([p.vel[0][b], p.vel[1][b], p.vel[2][b]], vc);
         let m = p.mass[b];
         e.kinetic += 0.5 * m * dot(dv, dv);
@@ -464,7 +514,7 @@ pub fn creation_candidate(
     // E_grav = Σ over pairs m_i m_j φ(r_ij, h̄) (softened)
     for (k, &i) in clump.iter().enumerate() {
         for &j in &clump[k + 1..] {
-            let d = sub(x_of(i), x_of(j));
+            let d = sep.of(x_of(i), x_of(j));
             let h = 0.5 * (p.h[i] + p.h[j]);
             let (phi, _) = phi_and_dphi(dot(d, d).sqrt() / h);
             e.gravitational += p.mass[i] * p.mass[j] * phi / h;
@@ -500,11 +550,18 @@ pub fn try_create(
     let Some(sp) = prm.sinks.filter(|s| s.create) else {
         return Err(Refusal::NoCandidate);
     };
-    let (_, clump, _) = creation_candidate(p, prm, &sp, &|i| active.has(i)).map_err(|(r, _)| r)?;
+    let (cand, clump, _) =
+        creation_candidate(p, prm, &sp, &|i| active.has(i)).map_err(|(r, _)| r)?;
     let id = p.sinks.id.iter().max().map_or(0, |m| m + 1);
     let mut clump = clump;
     clump.sort_unstable_by_key(|&i| p.id[i]);
-    let bodies: Vec<Body> = clump.iter().map(|&i| gas_body(p, i)).collect();
+    // the clump's members at their images nearest the candidate, which lies inside r_acc
+    // of each of them
+    let (sep, xc) = (
+        Separation::hydro(&prm.domain),
+        [p.pos[0][cand], p.pos[1][cand], p.pos[2][cand]],
+    );
+    let bodies: Vec<Body> = clump.iter().map(|&i| gas_body(p, i, xc, sep)).collect();
     p.sinks
         .push(id, 0.0, [0.0; 3], [0.0; 3], sp.r_acc, sp.h_soft, time);
     let new = p.sinks.len() - 1;

@@ -4,7 +4,7 @@
 
 mod common;
 
-use lodestar::params::SinkParams;
+use lodestar::params::{Domain, SinkParams};
 use lodestar::particles::{Active, Particles};
 use lodestar::setup::gravity::gravity_params;
 use lodestar::setup::{fill_lattice, Lattice};
@@ -12,6 +12,15 @@ use lodestar::simulation::Simulation;
 use lodestar::sinks::{accrete, creation_candidate, cross, try_create, Refusal};
 use lodestar::snapshot::IntegratorState;
 use lodestar::validate::gravity::sink_formation;
+
+/// A domain that does not wrap.
+fn open_box() -> Domain {
+    Domain {
+        periodic: false,
+        min: [-1.0; 3],
+        max: [1.0; 3],
+    }
+}
 
 fn total_momentum(p: &Particles) -> [f64; 3] {
     let mut m = [0.0; 3];
@@ -57,7 +66,7 @@ fn s1_accretion_of_two_particles_is_exact() {
         p.sinks.acc[d][0] = 40.0;
     }
     let (mom0, ang0) = (total_momentum(&p), total_angular_momentum(&p));
-    let events = accrete(&mut p, 0.5);
+    let events = accrete(&mut p, &open_box(), 0.5);
     assert_eq!(events.len(), 2);
     assert_eq!(p.len(), 0);
     let sk = &p.sinks;
@@ -85,6 +94,13 @@ fn s1_accretion_of_two_particles_is_exact() {
 /// S2: a cold uniform sphere (r = 0.2, M = 1, cubic lattice Δx = 0.05), densities and
 /// accelerations evaluated with self-gravity.
 fn cold_sphere(r_acc: f64) -> Simulation {
+    cold_sphere_in(r_acc, None)
+}
+
+/// The cold sphere, or with `periodic` one condensed about the lattice site c = (Δx/2, Δx/2,
+/// Δx/2) (x → c + (x − c)(0.8 + |x − c|), so that the particle at c is the single densest) in
+/// the periodic box [−0.5, 0.5]³ and moved by `shift` through its boundary.
+fn cold_sphere_in(r_acc: f64, periodic: Option<[f64; 3]>) -> Simulation {
     let mut p = Particles::default();
     let dx = 0.05;
     fill_lattice(&mut p, Lattice::Cubic, [-0.2; 3], [0.2; 3], dx, 1.0, |_| {
@@ -102,6 +118,24 @@ fn cold_sphere(r_acc: f64) -> Simulation {
         1.0,
         1.0,
     );
+    if let Some(shift) = periodic {
+        params.domain = Domain {
+            periodic: true,
+            min: [-0.5; 3],
+            max: [0.5; 3],
+        };
+        let c = 0.5 * dx;
+        for i in 0..p.len() {
+            let r = (0..3)
+                .map(|d| (p.pos[d][i] - c).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            for d in 0..3 {
+                let x = c + (p.pos[d][i] - c) * (0.8 + r) + shift[d];
+                p.pos[d][i] = (x + 0.5).rem_euclid(1.0) - 0.5;
+            }
+        }
+    }
     params.viscosity.alpha = 0.0;
     params.viscosity.switch = false;
     params.sinks = Some(SinkParams {
@@ -147,6 +181,84 @@ fn s2_one_sink_forms_in_a_cold_sphere_conserving_mass_and_momenta() {
         assert!((mom1[d] - mom0[d]).abs() <= f64::EPSILON);
         assert!((ang1[d] - ang0[d]).abs() <= 1e-10);
     }
+}
+
+/// Creation, accretion and sink gravity are translation-invariant in a periodic box: the cold
+/// sphere moved across the box's corner (the clump split over eight images of the box) forms
+/// the same sink, at the shifted position, as the sphere in the middle, then accretes the same
+/// particles and pulls each particle the same way.
+#[test]
+fn sinks_see_through_the_periodic_boundary() {
+    use lodestar::sinks::{sink_gravity, Separation};
+    let shift = [0.47, 0.45, 0.49];
+    let runs = [[0.0; 3], shift].map(|s| {
+        let mut sim = cold_sphere_in(0.15, Some(s));
+        try_create(&mut sim.parts, &sim.params, 0.0, Active::All).unwrap();
+        let created = (sim.parts.sinks.mass[0], sim.parts.sinks.position(0));
+        // the pull of the sink on every particle left, by id
+        let mut p = sim.parts.clone();
+        for a in p.acc.iter_mut() {
+            a.fill(0.0);
+        }
+        let sep = Separation::gravity(&sim.params.domain, sim.params.gravity.as_ref());
+        sink_gravity(&mut p, Active::All, sep);
+        let mut pull: Vec<(u64, [f64; 3])> = (0..p.len())
+            .map(|i| (p.id[i], [p.acc[0][i], p.acc[1][i], p.acc[2][i]]))
+            .collect();
+        pull.sort_by_key(|&(id, _)| id);
+        let sink_acc: [f64; 3] = std::array::from_fn(|d| p.sinks.acc[d][0]);
+        // a wider accretion radius swallows the next shell
+        sim.parts.sinks.r_acc[0] = 0.193;
+        let mut eaten: Vec<u64> = accrete(&mut sim.parts, &sim.params.domain, 0.0)
+            .iter()
+            .map(|e| e.particle_id)
+            .collect();
+        eaten.sort_unstable();
+        let after = (sim.parts.sinks.mass[0], sim.parts.sinks.position(0));
+        (created, pull, sink_acc, eaten, after)
+    });
+    let [(c0, pull0, acc0, eaten0, after0), (c1, pull1, acc1, eaten1, after1)] = runs;
+    // positions compared modulo the box
+    let same_place = |a: [f64; 3], b: [f64; 3]| {
+        (0..3).all(|d| {
+            let x = b[d] - a[d] - shift[d];
+            (x - x.round()).abs() < 1e-12
+        })
+    };
+    println!(
+        "sink {c0:?} / {c1:?}; accreted {} / {}",
+        eaten0.len(),
+        eaten1.len()
+    );
+    assert_eq!(c0.0, c1.0, "mass of the new sink");
+    assert!(c0.0 > 0.2, "the clump holds {} of the mass", c0.0);
+    assert!(same_place(c0.1, c1.1), "sink at {:?} and {:?}", c0.1, c1.1);
+    assert_eq!(pull0.len(), pull1.len());
+    let scale = pull0.iter().map(|(_, a)| a[0].abs()).fold(0.0, f64::max);
+    for ((id0, a0), (id1, a1)) in pull0.iter().zip(&pull1) {
+        assert_eq!(id0, id1);
+        for d in 0..3 {
+            assert!(
+                (a0[d] - a1[d]).abs() < 1e-11 * scale,
+                "particle {id0}: {a0:?} vs {a1:?}"
+            );
+        }
+    }
+    for d in 0..3 {
+        assert!(
+            (acc0[d] - acc1[d]).abs() < 1e-11 * scale,
+            "{acc0:?} vs {acc1:?}"
+        );
+    }
+    assert!(!eaten0.is_empty());
+    assert_eq!(eaten0, eaten1, "accreted particles");
+    assert_eq!(after0.0, after1.0);
+    assert!(
+        same_place(after0.1, after1.1),
+        "{:?} and {:?}",
+        after0.1,
+        after1.1
+    );
 }
 
 #[test]
@@ -461,7 +573,7 @@ fn without_self_gravity_the_potential_is_the_sinks_at_every_evaluation() {
 /// sink's acceleration is the direct sum with the cubic spline's softened force.
 #[test]
 fn sink_gas_gravity_is_equal_and_opposite() {
-    use lodestar::sinks::sink_gravity;
+    use lodestar::sinks::{sink_gravity, Separation};
     let (mut p, _) = lodestar::setup::gravity::sink_accretion(1003, 0.2, 0.05, 1.0, 1.0).unwrap();
     // an odd count, so that the batches leave a remainder
     let keep: Vec<bool> = (0..p.len()).map(|i| i % 97 != 5).collect();
@@ -473,7 +585,7 @@ fn sink_gas_gravity_is_equal_and_opposite() {
         a.fill(0.0);
     }
     p.gpot.fill(0.0);
-    sink_gravity(&mut p, Active::All);
+    sink_gravity(&mut p, Active::All, Separation::gravity(&open_box(), None));
     let sk = &p.sinks;
     assert_eq!(sk.len(), 2);
     let inside = (0..p.len())
