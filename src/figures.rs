@@ -186,9 +186,7 @@ pub fn cylinder(runs: &[PathBuf], times: &[f64], out: &Path) -> Result<Vec<PathB
     let mut panels: Vec<(Image, Axes)> = Vec::new();
     for dir in runs {
         let params = crate::params::RunParams::load(&dir.join("run.toml"))?;
-        let formalism = params
-            .mhd
-            .map_or("hydro".to_string(), |m| format!("{:?}", m.formalism));
+        let formalism = params.mhd.map_or("hydro", |m| m.formalism.name());
         for &t in times {
             let snap = snapshot_near(dir, t)?;
             let img = render(
@@ -205,14 +203,18 @@ pub fn cylinder(runs: &[PathBuf], times: &[f64], out: &Path) -> Result<Vec<PathB
             panels.push((img, axes));
         }
     }
-    // one colour scale for every panel: up to the densest, three decades deep at most
-    let range = panels
+    // one colour scale for every panel: up to the densest, and three decades deep, or deeper
+    // (five at most) where a panel's typical gas lies lower: the uniform cylinder at t = 0
+    // sits 2.3 decades below the clumps that form later
+    let top = panels
         .iter()
-        .map(|(img, _)| value_range(img, true))
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, r| {
-            (a.0.min(r.0), a.1.max(r.1))
-        });
-    let range = (range.0.max(range.1 - 3.0), range.1);
+        .map(|(img, _)| value_range(img, true).1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let typical = panels
+        .iter()
+        .filter_map(|(img, _)| median_log(img))
+        .fold(f64::INFINITY, f64::min);
+    let range = ((top - 3.0).min(typical - 0.5).max(top - 5.0), top);
     let fig1 = out.join("fig1_density.png");
     let (cols, rows) = (times.len().max(1), runs.len().max(1));
     write_figure(&fig1, (380 * cols as u32, 330 * rows as u32), |root| {
@@ -225,6 +227,21 @@ pub fn cylinder(runs: &[PathBuf], times: &[f64], out: &Path) -> Result<Vec<PathB
     let fig2 = out.join("fig2_energy_momentum.png");
     energy_momentum(runs, &fig2)?;
     Ok(vec![fig1, fig2])
+}
+
+/// The median of log10 of an image's positive pixels (`None` if it has none).
+fn median_log(img: &Image) -> Option<f64> {
+    let mut v: Vec<f64> = img
+        .pixels
+        .iter()
+        .filter(|&&x| x > 0.0)
+        .map(|x| x.log10())
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    Some(v[v.len() / 2])
 }
 
 /// The paper's collapse figures from runs of `setup collapse` (one per angle or formalism),
@@ -518,10 +535,11 @@ where
         .y_label_area_size(70)
         .build_cartesian_2d(x0..x1.max(x0 + 1e-12), y0 - pad..y1 + pad)
         .map_err(draw_err)?;
+    let y_step = (y1 - y0 + 2.0 * pad) / 10.0;
     c.configure_mesh()
         .x_desc(x_desc)
         .y_desc(y_desc)
-        .y_label_formatter(&|v| format!("{v:.3e}"))
+        .y_label_formatter(&|v| tick_label(*v, y_step))
         .draw()
         .map_err(draw_err)?;
     for (j, s) in series.iter().enumerate() {
@@ -542,11 +560,50 @@ where
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(3)));
     }
     c.configure_series_labels()
+        .position(emptiest_corner(series, (x0, x1), (y0 - pad, y1 + pad)))
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()
         .map_err(draw_err)?;
     Ok(())
+}
+
+/// An axis tick's label for ticks about `step` apart: decimals enough to tell neighbours apart
+/// where the values are of order 1e-2 to 1e5, else two significant digits in scientific form
+/// ("1.8e-3"), and zero as "0".
+fn tick_label(v: f64, step: f64) -> String {
+    let scale = v.abs().max(step.abs());
+    if v.abs() < 1e-3 * step.abs() {
+        "0".to_string()
+    } else if (1e-2..1e5).contains(&scale) {
+        let decimals = (-step.abs().log10()).ceil().clamp(0.0, 6.0) as usize;
+        format!("{v:.decimals$}")
+    } else {
+        format!("{v:.1e}")
+    }
+}
+
+/// The corner of the plot (x in `xs`, y in `ys`) that the fewest points of `series` fall in
+/// (a third of the width by a third of the height), for the legend.
+fn emptiest_corner(series: &[Series], xs: (f64, f64), ys: (f64, f64)) -> SeriesLabelPosition {
+    let (wx, wy) = ((xs.1 - xs.0) / 3.0, (ys.1 - ys.0) / 3.0);
+    let corners = [
+        (SeriesLabelPosition::UpperRight, xs.1 - wx, ys.1 - wy),
+        (SeriesLabelPosition::UpperLeft, xs.0, ys.1 - wy),
+        (SeriesLabelPosition::LowerRight, xs.1 - wx, ys.0),
+        (SeriesLabelPosition::LowerLeft, xs.0, ys.0),
+    ];
+    let count = |x0: f64, y0: f64| {
+        series
+            .iter()
+            .flat_map(|s| s.1.iter())
+            .filter(|p| (x0..=x0 + wx).contains(&p.0) && (y0..=y0 + wy).contains(&p.1))
+            .count()
+    };
+    corners
+        .into_iter()
+        .min_by_key(|&(_, x0, y0)| count(x0, y0))
+        .map_or(SeriesLabelPosition::UpperRight, |c| c.0)
 }
 
 /// Draws into `path` through a temporary file, so the PNG appears complete or not at all.
