@@ -321,6 +321,10 @@ enum Problem {
         /// plasma β = 2ρc²/B²
         #[arg(long, default_value_t = 8.4)]
         beta: f64,
+        /// angle of the field from the rotation axis, towards x [degrees]: B = B0 (sin θ, 0,
+        /// cos θ); 90 lies in the disc plane, where the shear winds it up
+        #[arg(long, default_value_t = 0.0)]
+        theta: f64,
         /// gas denser than this [code units] forms new sinks (default: none form)
         #[arg(long)]
         rho_crit: Option<f64>,
@@ -583,10 +587,11 @@ fn execute(cli: Cli) -> Result<()> {
                     args,
                     rotation,
                     beta,
+                    theta,
                     rho_crit,
                     formalism,
                 } => gravity_setup(args, 8000, 10.0, 20.0, |n, t, dt| {
-                    sg::cylinder(n, rotation, beta, rho_crit, t, dt, formalism)
+                    sg::cylinder(n, rotation, beta, theta, rho_crit, t, dt, formalism)
                 })?,
                 Problem::Collapse {
                     out,

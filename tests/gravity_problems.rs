@@ -91,7 +91,8 @@ fn p1_cylinder_setup_has_the_derived_values() {
     // v = π/R² (0.788 in the continuum) is printed, not asserted: its energy sits at the
     // inner edge R = 0.5, which a lattice of spacing 0.29 samples only coarsely (0.753)
     for (law, ekin) in [(RotationLaw::OmegaR2, 0.917), (RotationLaw::VR2, f64::NAN)] {
-        let (p, params) = cylinder(8000, law, 8.4, None, 10.0, 0.5, Formalism::AverageH).unwrap();
+        let (p, params) =
+            cylinder(8000, law, 8.4, 0.0, None, 10.0, 0.5, Formalism::AverageH).unwrap();
         let mut sim = Simulation::new(p, params, IntegratorState::START);
         sim.init_field().unwrap();
         sim.evaluate().unwrap();

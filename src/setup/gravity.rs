@@ -245,14 +245,16 @@ pub enum RotationLaw {
 /// The paper's magnetised cylinder (§4.1; tests.md P1): an annulus 0.5 < R < 5, |z| < 1.25,
 /// of mass 1 in `n` particles (cubic lattice) around a sink of mass 10 with r_acc = 0.3, in a
 /// periodic box [−6, 6]² × [−3, 3]; v_φ from `rotation` (period 2 at R = 1), isothermal
-/// c_s = 0.1, B = B0 ẑ with plasma β = 2ρc²/B0² = `beta` (8.4), self-gravity, the paper's
-/// MHD settings in `formalism`. With `rho_crit` (code units) gas denser than that forms new
+/// c_s = 0.1, B = B0 (sin ϑ, 0, cos ϑ) with ϑ = `theta_deg` from the rotation axis (the paper
+/// does not state the direction) and plasma β = 2ρc²/B0² = `beta` (8.4), self-gravity, the
+/// paper's MHD settings in `formalism`. With `rho_crit` (code units) gas denser than that forms new
 /// sinks (r_acc = 2h there), as a self-gravitating clump otherwise collapses without end.
 #[allow(clippy::too_many_arguments)]
 pub fn cylinder(
     n: usize,
     rotation: RotationLaw,
     beta: f64,
+    theta_deg: f64,
     rho_crit: Option<f64>,
     t_end: f64,
     dt_out: f64,
@@ -263,6 +265,12 @@ pub fn cylinder(
         return Err(Error::param(
             "--beta",
             format!("must be positive, got {beta}"),
+        ));
+    }
+    if !theta_deg.is_finite() {
+        return Err(Error::param(
+            "--theta",
+            format!("must be a finite angle in degrees, got {theta_deg}"),
         ));
     }
     let (r_in, r_out, half_height) = (0.5, 5.0, 1.25);
@@ -309,7 +317,9 @@ pub fn cylinder(
     let rho = 1.0 / volume;
     let b0 = (2.0 * rho * c_s * c_s / beta).sqrt();
     p.enable_mhd();
-    p.bfield[2].fill(b0);
+    let theta = theta_deg.to_radians();
+    p.bfield[0].fill(b0 * theta.sin());
+    p.bfield[2].fill(b0 * theta.cos());
     p.sinks.push(0, 10.0, [0.0; 3], [0.0; 3], 0.3, 0.0, 0.0);
     let mut params = gravity_params("cylinder", EosKind::Isothermal, t_end, dt_out);
     params.domain = domain;
