@@ -156,8 +156,11 @@ impl Simulation {
             let size = self.params.domain.size();
             let sinks = &mut self.parts.sinks.pos;
             for d in 0..3 {
+                // only what has left the box: the wrap's round-off would move the rest
                 for x in self.parts.pos[d].iter_mut().chain(sinks[d].iter_mut()) {
-                    *x = min[d] + (*x - min[d]).rem_euclid(size[d]);
+                    if !(min[d]..max[d]).contains(x) {
+                        *x = min[d] + (*x - min[d]).rem_euclid(size[d]);
+                    }
                 }
             }
         }
