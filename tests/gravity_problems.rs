@@ -115,4 +115,21 @@ fn p1_cylinder_setup_has_the_derived_values() {
             );
         }
     }
+    // --theta 90 lays the same field along x, in the disc plane
+    let (p, _) = cylinder(
+        8000,
+        RotationLaw::OmegaR2,
+        8.4,
+        90.0,
+        None,
+        10.0,
+        0.5,
+        Formalism::AverageH,
+    )
+    .unwrap();
+    let b = [p.bfield[0][0], p.bfield[1][0], p.bfield[2][0]];
+    assert!(
+        (b[0] / 3.50e-3 - 1.0).abs() < 0.02 && b[1] == 0.0 && b[2].abs() < 1e-18,
+        "B = {b:?}"
+    );
 }
