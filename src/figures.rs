@@ -2,7 +2,9 @@
 
 use crate::error::{Error, Result};
 use crate::evlog;
-use crate::render::{draw, quantity_label, render, value_range, Axes, Image, RenderQuantity, View};
+use crate::render::{
+    draw, quantity_label, render, tick_label, value_range, Axes, Image, RenderQuantity, View,
+};
 use crate::snapshot::{self, list_snapshots, Snapshot};
 use crate::units::{AU_CM, YEAR_S};
 use plotters::prelude::*;
@@ -566,21 +568,6 @@ where
         .draw()
         .map_err(draw_err)?;
     Ok(())
-}
-
-/// An axis tick's label for ticks about `step` apart: decimals enough to tell neighbours apart
-/// where the values are of order 1e-2 to 1e5, else two significant digits in scientific form
-/// ("1.8e-3"), and zero as "0".
-fn tick_label(v: f64, step: f64) -> String {
-    let scale = v.abs().max(step.abs());
-    if v.abs() < 1e-3 * step.abs() {
-        "0".to_string()
-    } else if (1e-2..1e5).contains(&scale) {
-        let decimals = (-step.abs().log10()).ceil().clamp(0.0, 6.0) as usize;
-        format!("{v:.decimals$}")
-    } else {
-        format!("{v:.1e}")
-    }
 }
 
 /// The corner of the plot (x in `xs`, y in `ys`) that the fewest points of `series` fall in

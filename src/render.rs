@@ -258,6 +258,21 @@ pub fn value_range(img: &Image, log: bool) -> (f64, f64) {
     }
 }
 
+/// An axis tick's label for ticks about `step` apart: decimals enough to tell neighbours apart
+/// where the values are of order 1e-2 to 1e5, else two significant digits in scientific form
+/// ("1.8e-3"), and zero as "0".
+pub(crate) fn tick_label(v: f64, step: f64) -> String {
+    let scale = v.abs().max(step.abs());
+    if v.abs() < 1e-3 * step.abs() {
+        "0".to_string()
+    } else if (1e-2..1e5).contains(&scale) {
+        let decimals = (-step.abs().log10()).ceil().clamp(0.0, 6.0) as usize;
+        format!("{v:.decimals$}")
+    } else {
+        format!("{v:.1e}")
+    }
+}
+
 /// Draws `img` with axes and a labelled colour bar into `area`.
 pub fn draw<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
@@ -280,9 +295,16 @@ where
         .y_label_area_size(48)
         .build_cartesian_2d(e[0] * s..e[1] * s, e[2] * s..e[3] * s)
         .map_err(err)?;
+    // five labels across, six up, with the decimals their spacing needs ("-8000", not
+    // "-8000.0" running into its neighbours)
+    let (x_step, y_step) = ((e[1] - e[0]) * s / 5.0, (e[3] - e[2]) * s / 6.0);
     chart
         .configure_mesh()
         .disable_mesh()
+        .x_labels(5)
+        .y_labels(6)
+        .x_label_formatter(&|v| tick_label(*v, x_step))
+        .y_label_formatter(&|v| tick_label(*v, y_step))
         .x_desc(axes.unit.clone())
         .y_desc(axes.unit.clone())
         .draw()
