@@ -225,10 +225,7 @@ pub fn collapse(o: &CollapseOptions) -> Result<(Particles, RunParams, CollapseSu
         p.push(id, m, x, [0.0; 3], 1.5 * c2_medium, medium.h[i]);
     }
     let b0 = field_strength(mass, radius, o.mu);
-    let theta = o.theta_deg.to_radians();
-    p.enable_mhd();
-    p.bfield[0].fill(b0 * theta.sin());
-    p.bfield[2].fill(b0 * theta.cos());
+    super::tilted_field(&mut p, b0, o.theta_deg)?;
 
     let t_end = o.t_end_tff * t_ff;
     let mut prm = gravity_params("collapse", EosKind::Barotropic, t_end, o.dt_out_tff * t_ff);
@@ -285,12 +282,6 @@ fn check(o: &CollapseOptions) -> Result<()> {
         return bad(
             "--n-sphere",
             format!("need at least 1000, got {}", o.n_sphere),
-        );
-    }
-    if !(0.0..=180.0).contains(&o.theta_deg) {
-        return bad(
-            "--theta",
-            format!("must lie in [0, 180] degrees, got {}", o.theta_deg),
         );
     }
     if !(o.mu > 0.0 && o.mu.is_finite()) {

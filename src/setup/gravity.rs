@@ -267,12 +267,6 @@ pub fn cylinder(
             format!("must be positive, got {beta}"),
         ));
     }
-    if !theta_deg.is_finite() {
-        return Err(Error::param(
-            "--theta",
-            format!("must be a finite angle in degrees, got {theta_deg}"),
-        ));
-    }
     let (r_in, r_out, half_height) = (0.5, 5.0, 1.25);
     let volume = std::f64::consts::PI * (r_out * r_out - r_in * r_in) * 2.0 * half_height;
     let c_s: f64 = 0.1;
@@ -316,10 +310,7 @@ pub fn cylinder(
     // β from the mean density M/V = 5.144e-3 (tests.md P1)
     let rho = 1.0 / volume;
     let b0 = (2.0 * rho * c_s * c_s / beta).sqrt();
-    p.enable_mhd();
-    let theta = theta_deg.to_radians();
-    p.bfield[0].fill(b0 * theta.sin());
-    p.bfield[2].fill(b0 * theta.cos());
+    super::tilted_field(&mut p, b0, theta_deg)?;
     p.sinks.push(0, 10.0, [0.0; 3], [0.0; 3], 0.3, 0.0, 0.0);
     let mut params = gravity_params("cylinder", EosKind::Isothermal, t_end, dt_out);
     params.domain = domain;

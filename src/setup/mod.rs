@@ -362,6 +362,22 @@ pub fn lattice(nx: usize, mhd: bool, t_end: f64, dt_out: f64) -> Result<(Particl
     Ok((p, params))
 }
 
+/// A uniform field B = B0 (sin θ, 0, cos θ), θ = `theta_deg` from the rotation axis (z)
+/// towards x, on every particle; `--theta` must lie in [0, 180] degrees.
+pub(crate) fn tilted_field(p: &mut Particles, b0: f64, theta_deg: f64) -> Result<()> {
+    if !(0.0..=180.0).contains(&theta_deg) {
+        return Err(Error::param(
+            "--theta",
+            format!("must lie in [0, 180] degrees, got {theta_deg}"),
+        ));
+    }
+    let theta = theta_deg.to_radians();
+    p.enable_mhd();
+    p.bfield[0].fill(b0 * theta.sin());
+    p.bfield[2].fill(b0 * theta.cos());
+    Ok(())
+}
+
 /// Converges h and ρ, then writes DIR/run.toml and DIR/snap_00000.h5 (refusing to overwrite
 /// an existing run).
 pub fn write_setup(dir: &Path, mut parts: Particles, params: RunParams, force: bool) -> Result<()> {
