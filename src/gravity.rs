@@ -257,8 +257,7 @@ fn gravity_group<L: Lane>(
             field.push(0.0);
         }
     }
-    let periods: [Option<(f64, f64)>; 3] =
-        std::array::from_fn(|d| periodic.then(|| (size[d], 1.0 / size[d])));
+    let periods = crate::tree::periods(domain, periodic);
     let out = (g.start..g.end)
         .map(|i| {
             if !ctx.active.has(i) {

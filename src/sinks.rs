@@ -104,9 +104,8 @@ pub struct Separation {
 
 impl Separation {
     fn wrapping(domain: &Domain, wraps: bool) -> Self {
-        let size = domain.size();
         Self {
-            periods: std::array::from_fn(|d| wraps.then(|| (size[d], 1.0 / size[d]))),
+            periods: crate::tree::periods(domain, wraps),
         }
     }
 
@@ -210,6 +209,7 @@ pub fn sink_gravity(p: &mut Particles, active: Active, sep: Separation) {
     let mut sinks = sinks;
     for s in 0..ns {
         let xs = sinks.position(s);
+        let xs_lanes = xs.map(Simd::splat);
         let hs = sinks.h_soft[s];
         let partial: Vec<([f64; 3], f64)> = (0..p.len())
             .into_par_iter()
@@ -220,7 +220,7 @@ pub fn sink_gravity(p: &mut Particles, active: Active, sep: Separation) {
                 let mut batch = GravityAcc::<Simd>::default();
                 for i in (start..batches).step_by(Simd::WIDTH) {
                     let x = std::array::from_fn(|k| Simd::load(&p.pos[k], i));
-                    let d = sep.lanes(xs.map(Simd::splat), x);
+                    let d = sep.lanes(xs_lanes, x);
                     point_source(d, Simd::load(&p.mass, i), hs, &mut batch);
                 }
                 let mut rest = GravityAcc::<f64>::default();

@@ -259,6 +259,13 @@ pub fn wrap(d: f64, size: f64, periodic: bool) -> f64 {
     }
 }
 
+/// Per-axis (L, 1/L) of the box for [`lodestar_kernels::min_image`] where separations `wrap`,
+/// `None` on every axis where they do not.
+pub fn periods(domain: &Domain, wraps: bool) -> [Option<(f64, f64)>; 3] {
+    let size = domain.size();
+    std::array::from_fn(|d| wraps.then(|| (size[d], 1.0 / size[d])))
+}
+
 /// Squared gap between two boxes given by centres and half-widths (0 if they overlap).
 #[inline]
 pub fn box_gap2(ca: [f64; 3], ha: [f64; 3], cb: [f64; 3], hb: [f64; 3], domain: &Domain) -> f64 {
