@@ -197,64 +197,33 @@ impl Lane for f64x8 {
     }
 }
 
-/// The gather and the stream compaction of [`f64x8`], which `wide` does not provide: AVX-512
-/// instructions where the build targets them, AVX2 gathers and a table of kept lanes where it
-/// targets AVX2, plain loops elsewhere (the same results).
+/// The gather and the stream compaction of [`f64x8`], which `wide` does not provide: checked
+/// loads, and AVX-512 instructions where the build targets them (one vector bounds check,
+/// the compress) or a table of kept lanes elsewhere (the same results).
 mod batch_ops {
+    /// Eight loads, not the hardware gather: on the Xeons this project runs on (Skylake-SP
+    /// VMs) `vgatherdpd` costs 30–45 cycles, slowed by the microcode that mitigates Gather
+    /// Data Sampling, while eight scalar loads and the inserts that pack them cost about a
+    /// fifth of that (measured: 21 fields of a batch in 92 ns against 330–480 ns). The
+    /// indices are checked against `s.len()` in one vector comparison where AVX-512 is on.
     #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
     #[inline(always)]
     pub fn gather(s: &[f64], idx: &[u32; 8]) -> [f64; 8] {
         use core::arch::x86_64::*;
         let len = u32::try_from(s.len()).unwrap_or(u32::MAX);
         // SAFETY: AVX-512F is enabled at compile time (cfg above); `idx` holds 8 u32 (256
-        // bits, unaligned load); every index is checked below `s.len()` before the gather
-        // reads s[idx[k]] (scale 8 bytes = one f64).
-        unsafe {
+        // bits, unaligned load).
+        let out_of_bounds = unsafe {
             let vi = _mm256_loadu_si256(idx.as_ptr().cast());
-            let out_of_bounds = _mm512_cmpge_epu64_mask(
-                _mm512_cvtepu32_epi64(vi),
-                _mm512_set1_epi64(i64::from(len)),
-            );
-            assert!(out_of_bounds == 0, "gather index out of bounds");
-            let g = _mm512_i32gather_pd::<8>(vi, s.as_ptr().cast());
-            let mut out = [0.0; 8];
-            _mm512_storeu_pd(out.as_mut_ptr(), g);
-            out
-        }
+            _mm512_cmpge_epu64_mask(_mm512_cvtepu32_epi64(vi), _mm512_set1_epi64(i64::from(len)))
+        };
+        assert!(out_of_bounds == 0, "gather index out of bounds");
+        // SAFETY: every index was checked below `s.len()` just above.
+        idx.map(|i| unsafe { *s.get_unchecked(i as usize) })
     }
 
-    #[cfg(all(
-        target_arch = "x86_64",
-        target_feature = "avx2",
-        not(target_feature = "avx512f")
-    ))]
-    #[inline(always)]
-    pub fn gather(s: &[f64], idx: &[u32; 8]) -> [f64; 8] {
-        use core::arch::x86_64::*;
-        assert!(
-            idx.iter().all(|&i| (i as usize) < s.len()),
-            "gather index out of bounds"
-        );
-        // SAFETY: AVX2 is enabled at compile time (cfg above); `idx` holds 8 u32, read as two
-        // unaligned 128-bit halves; every index was checked below `s.len()` above, so each
-        // gather reads s[idx[k]] only (scale 8 bytes = one f64); `out` holds 8 f64.
-        unsafe {
-            let lo = _mm_loadu_si128(idx.as_ptr().cast());
-            let hi = _mm_loadu_si128(idx.as_ptr().add(4).cast());
-            let mut out = [0.0; 8];
-            _mm256_storeu_pd(out.as_mut_ptr(), _mm256_i32gather_pd::<8>(s.as_ptr(), lo));
-            _mm256_storeu_pd(
-                out.as_mut_ptr().add(4),
-                _mm256_i32gather_pd::<8>(s.as_ptr(), hi),
-            );
-            out
-        }
-    }
-
-    #[cfg(not(all(
-        target_arch = "x86_64",
-        any(target_feature = "avx2", target_feature = "avx512f")
-    )))]
+    /// Eight checked loads (see the AVX-512 version for why not the hardware gather).
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
     #[inline(always)]
     pub fn gather(s: &[f64], idx: &[u32; 8]) -> [f64; 8] {
         idx.map(|i| s[i as usize])
