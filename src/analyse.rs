@@ -95,7 +95,7 @@ pub fn analyse_run(dir: &Path, o: &AnalyseOptions) -> Result<(Vec<Row>, PathBuf)
             disc_radius: o.disc_radius_au / l_unit,
             max_radius: o.max_radius_au / l_unit,
         };
-        let mut f = outflow(&s.parts, &opts);
+        let mut f = outflow(&s.parts, &s.params.domain, &opts);
         f.mass *= m_unit;
         f.mass_above *= m_unit;
         f.mass_below *= m_unit;

@@ -2,8 +2,9 @@
 //! the protostar, how much, how fast, along which axis and how collimated, against the disc
 //! normal, the rotation axis and the field.
 
+use crate::params::Domain;
 use crate::particles::Particles;
-use crate::sinks::{cross, dot, sub};
+use crate::sinks::{cross, dot, sub, Separation};
 
 /// What counts as outflow, and where the disc is.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -100,15 +101,16 @@ fn centre(p: &Particles) -> ([f64; 3], [f64; 3]) {
     )
 }
 
-/// The outflow diagnostics of `p` (positions relative to the centre, without periodic
-/// wrapping: the cloud sits well inside its box).
-pub fn outflow(p: &Particles, o: &OutflowOptions) -> Outflow {
+/// The outflow diagnostics of `p`, with positions relative to the centre taken to the
+/// nearest periodic image where `domain` is periodic, as the hydrodynamics takes them.
+pub fn outflow(p: &Particles, domain: &Domain, o: &OutflowOptions) -> Outflow {
     let (xc, vc) = centre(p);
+    let sep = Separation::hydro(domain);
     let mut l_disc = [0.0; 3];
     let mut l_total = [0.0; 3];
     let mut b_disc = [0.0; 3];
     for i in 0..p.len() {
-        let d = sub([p.pos[0][i], p.pos[1][i], p.pos[2][i]], xc);
+        let d = sep.of([p.pos[0][i], p.pos[1][i], p.pos[2][i]], xc);
         let v = sub([p.vel[0][i], p.vel[1][i], p.vel[2][i]], vc);
         let l = cross(d, v).map(|c| c * p.mass[i]);
         for k in 0..3 {
@@ -147,7 +149,7 @@ pub fn outflow(p: &Particles, o: &OutflowOptions) -> Outflow {
     let mut moment = [[0.0; 3]; 3];
     let mut speeds = Vec::with_capacity(p.len());
     for i in 0..p.len() {
-        let d = sub([p.pos[0][i], p.pos[1][i], p.pos[2][i]], xc);
+        let d = sep.of([p.pos[0][i], p.pos[1][i], p.pos[2][i]], xc);
         let r = dot(d, d).sqrt();
         if r == 0.0 || r > o.max_radius {
             continue;
@@ -201,6 +203,12 @@ pub fn outflow(p: &Particles, o: &OutflowOptions) -> Outflow {
 mod tests {
     use super::*;
 
+    const OPEN: Domain = Domain {
+        periodic: false,
+        min: [-10.0; 3],
+        max: [10.0; 3],
+    };
+
     const OPTIONS: OutflowOptions = OutflowOptions {
         v_threshold: 0.5,
         disc_radius: 1.0,
@@ -250,7 +258,7 @@ mod tests {
     fn finds_the_jet_axis_and_its_opening_angle() {
         let axis = [0.0, 0.34, 0.94];
         let p = bipolar(axis, 10.0);
-        let f = outflow(&p, &OPTIONS);
+        let f = outflow(&p, &OPEN, &OPTIONS);
         assert_eq!(f.mass, 128.0);
         assert!((f.momentum - 128.0).abs() < 1e-9);
         assert!((f.v_max - 1.0).abs() < 1e-12);
@@ -268,6 +276,51 @@ mod tests {
         assert!(f.angle_disc_field < 1e-6);
     }
 
+    /// The same gas with the sink in a corner of a periodic box, the cones and the disc
+    /// split over its images, gives the same diagnostics.
+    #[test]
+    fn sees_through_the_periodic_boundary() {
+        let axis = [0.0, 0.34, 0.94];
+        let centred = outflow(&bipolar(axis, 10.0), &OPEN, &OPTIONS);
+        let domain = Domain {
+            periodic: true,
+            min: [-3.0; 3],
+            max: [3.0; 3],
+        };
+        let mut p = bipolar(axis, 10.0);
+        let corner = |x: f64, d: usize| {
+            let x = x + 2.9 - 0.3 * d as f64;
+            if x >= 3.0 {
+                x - 6.0
+            } else {
+                x
+            }
+        };
+        for d in 0..3 {
+            for x in p.pos[d].iter_mut() {
+                *x = corner(*x, d);
+            }
+        }
+        let sink = p.sinks.position(0);
+        p.sinks.pos[0][0] = corner(sink[0], 0);
+        p.sinks.pos[1][0] = corner(sink[1], 1);
+        p.sinks.pos[2][0] = corner(sink[2], 2);
+        let wrapped = outflow(&p, &domain, &OPTIONS);
+        assert!(p.pos[0].iter().any(|&x| x < 0.0) && p.pos[0].iter().any(|&x| x > 2.0));
+        assert_eq!(wrapped.mass, centred.mass);
+        assert_eq!((wrapped.mass_above, wrapped.mass_below), (64.0, 64.0));
+        for (a, b) in [
+            (wrapped.momentum, centred.momentum),
+            (wrapped.opening_angle, centred.opening_angle),
+            (wrapped.angle_jet_disc, centred.angle_jet_disc),
+            (wrapped.angle_disc_field, centred.angle_disc_field),
+        ] {
+            assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+        }
+        assert!(axis_angle(wrapped.axis, centred.axis) < 1e-6);
+        assert!(axis_angle(wrapped.disc_normal, centred.disc_normal) < 1e-6);
+    }
+
     #[test]
     fn no_outflow_gives_zeros() {
         let mut p = bipolar([0.0, 0.0, 1.0], 30.0);
@@ -276,7 +329,7 @@ mod tests {
                 *v = -*v;
             }
         }
-        let f = outflow(&p, &OPTIONS);
+        let f = outflow(&p, &OPEN, &OPTIONS);
         assert_eq!(f.mass, 0.0);
         assert_eq!(f.opening_angle, 0.0);
     }

@@ -90,7 +90,7 @@ pub fn collapse_run(
         }
         if !checked && sim.state.time >= t_check * t_ff * (1.0 - 1e-12) {
             checked = true;
-            let mut f = outflow(&sim.parts, &opts);
+            let mut f = outflow(&sim.parts, &sim.params.domain, &opts);
             for v in [&mut f.v_max, &mut f.v_above, &mut f.v_below, &mut f.v_p99] {
                 *v *= v_unit;
             }
