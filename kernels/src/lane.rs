@@ -201,11 +201,12 @@ impl Lane for f64x8 {
 /// loads, and AVX-512 instructions where the build targets them (one vector bounds check,
 /// the compress) or a table of kept lanes elsewhere (the same results).
 mod batch_ops {
-    /// Eight loads, not the hardware gather: on the Xeons this project runs on (Skylake-SP
-    /// VMs) `vgatherdpd` costs 30–45 cycles, slowed by the microcode that mitigates Gather
-    /// Data Sampling, while eight scalar loads and the inserts that pack them cost about a
-    /// fifth of that (measured: 21 fields of a batch in 92 ns against 330–480 ns). The
-    /// indices are checked against `s.len()` in one vector comparison where AVX-512 is on.
+    /// Eight loads, not the hardware gather: on the Skylake-class Xeon VMs of this
+    /// project's benchmarks `vgatherdpd` costs 30–45 cycles (most likely the microcode that
+    /// mitigates Gather Data Sampling; the guest cannot tell), while eight scalar loads and
+    /// the inserts that pack them cost about a fifth of that (measured: the 21 fields of an
+    /// MHD batch in 92 ns against 330–480 ns). The indices are checked against `s.len()` in
+    /// one vector comparison where AVX-512 is on.
     #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
     #[inline(always)]
     pub fn gather(s: &[f64], idx: &[u32; 8]) -> [f64; 8] {
