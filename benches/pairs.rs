@@ -1,5 +1,5 @@
 //! Microbenchmarks of the pair kernels: one batch routine instantiated for the SIMD lanes
-//! (f64x8) and for the scalar reference, over the same candidate arrays.
+//! (`Simd`: f64x8 with AVX-512, f64x4 elsewhere) and for the scalar reference, over the same candidate arrays.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use lodestar_kernels::hydro::{

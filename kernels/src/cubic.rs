@@ -187,7 +187,7 @@ mod tests {
     #[test]
     fn simd_equals_scalar() {
         let qs: Vec<f64> = (0..64).map(|i| i as f64 * 2.3 / 63.0).collect();
-        for c in qs.chunks(8) {
+        for c in qs.chunks(Simd::WIDTH) {
             let v = <Simd as Lane>::load(c, 0);
             let (f, df) = f_and_df(v);
             let (p, dp) = phi_and_dphi(v);

@@ -1,6 +1,7 @@
 //! Pure per-pair maths for Lodestar: the M4 cubic-spline kernel, its gravitational
 //! softening, and the SPH pair terms, each written once over [`Lane`] so the same
-//! formula serves the SIMD batches (`f64x8`) and the scalar reference (`f64`).
+//! formula serves the SIMD batches ([`Simd`]: `f64x8` where the build targets AVX-512,
+//! `f64x4` elsewhere) and the scalar reference (`f64`).
 //! No allocation, no threads.
 
 pub mod cubic;

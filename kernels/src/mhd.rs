@@ -267,7 +267,7 @@ mod tests {
     /// The SIMD batch gives what the scalar reference gives, lane by lane.
     #[test]
     fn simd_batch_equals_scalar_reference() {
-        let n = 8;
+        let n = Simd::WIDTH;
         let ds: Vec<[f64; 3]> = (0..n)
             .map(|i| {
                 let t = i as f64;
@@ -291,7 +291,7 @@ mod tests {
                         0.5 * (fast_speed(&a, dot(a.b, k.rhat)) + fast_speed(&b, dot(b.b, k.rhat)));
                     mhd_pair(&k, 0.01, 0.01, dv, w, vs, &a, &b, &terms, &mut scalar);
                 }
-                let load = |c: usize| Simd::from(std::array::from_fn::<f64, 8, _>(|i| ds[i][c]));
+                let load = |c: usize| Simd::load(&ds.iter().map(|d| d[c]).collect::<Vec<_>>(), 0);
                 let spl = |s: &MhdSide<f64>| MhdSide::<Simd> {
                     b: s.b.map(Simd::splat),
                     omega_rho2_inv: Simd::splat(s.omega_rho2_inv),
