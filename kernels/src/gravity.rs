@@ -107,7 +107,10 @@ pub struct NodeSide<L> {
 pub const NODE_FIELDS: usize = 20;
 
 impl<L: Lane> NodeSide<L> {
-    /// The node from [`Moments::fields`], one lane per node.
+    /// The node from [`Moments::fields`], one lane per node. Always inlined: when the
+    /// batches became 4 wide the compiler stopped inlining it, and the call, which copies
+    /// the 20 batches by value, made the tree pass 1.25× slower (10⁵ particles, AMD EPYC).
+    #[inline(always)]
     pub fn from_fields(f: [L; NODE_FIELDS]) -> Self {
         NodeSide {
             mass: f[0],
