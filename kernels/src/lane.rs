@@ -213,6 +213,7 @@ mod batch_ops {
     /// Sum over lanes in pairs, then pairs of pairs (a fixed order).
     #[inline(always)]
     pub fn pairwise_sum<const N: usize>(mut a: [f64; N]) -> f64 {
+        const { assert!(N.is_power_of_two(), "pairs need a power-of-two width") };
         let mut n = N;
         while n > 1 {
             for k in 0..n / 2 {
@@ -310,9 +311,9 @@ mod batch_ops {
 
 /// The SIMD batch type used by the production loops: one vector register of f64. Where the
 /// build targets AVX2 but not AVX-512, batches of 8 (two registers) made the MHD passes
-/// 1.15× and the hydro passes 1.22× slower than batches of 4 (AMD EPYC, 2026-12-17; the
-/// loops keep some twenty fields of a batch live, and at two registers a field they likely
-/// spill, which was not checked).
+/// 1.11× slower than batches of 4, with the same index check (AMD EPYC, 2026-12-17, median
+/// of six alternating rounds; the loops keep some twenty fields of a batch live, and at two
+/// registers a field they likely spill, which was not checked).
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
 pub type Simd = f64x8;
 #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]

@@ -302,9 +302,9 @@ mod tests {
             }
         }
         let sink = p.sinks.position(0);
-        p.sinks.pos[0][0] = corner(sink[0], 0);
-        p.sinks.pos[1][0] = corner(sink[1], 1);
-        p.sinks.pos[2][0] = corner(sink[2], 2);
+        for d in 0..3 {
+            p.sinks.pos[d][0] = corner(sink[d], d);
+        }
         let wrapped = outflow(&p, &domain, &OPTIONS);
         assert!(p.pos[0].iter().any(|&x| x < 0.0) && p.pos[0].iter().any(|&x| x > 2.0));
         assert_eq!(wrapped.mass, centred.mass);
