@@ -390,6 +390,33 @@ pub struct RunSummary {
     pub wall_seconds: f64,
 }
 
+/// The newest of `snaps` that reads, for `--resume`. Snapshots are renamed into place only
+/// when complete, so one that does not read was damaged later (a full disk, a bad copy): each
+/// such newer one is moved aside to NAME.unreadable, with a warning, so that nothing is lost
+/// and the resumed run writes its index afresh. With none readable, the newest's error.
+fn newest_readable(snaps: &[(usize, PathBuf)]) -> Result<(usize, PathBuf, snapshot::Snapshot)> {
+    let mut damaged: Vec<(PathBuf, Error)> = Vec::new();
+    for (i, path) in snaps.iter().rev() {
+        match snapshot::read(path) {
+            Ok(snap) => {
+                for (bad, why) in damaged {
+                    let aside = PathBuf::from(format!("{}.unreadable", bad.display()));
+                    std::fs::rename(&bad, &aside).map_err(|e| Error::io(&bad, e))?;
+                    eprintln!(
+                        "warning: {why}; moved it to {} and resuming from {}",
+                        aside.display(),
+                        path.display()
+                    );
+                }
+                return Ok((*i, path.clone(), snap));
+            }
+            Err(e) => damaged.push((path.clone(), e)),
+        }
+    }
+    // `snaps` is not empty, so neither is `damaged`; the first entry is the newest
+    Err(damaged.swap_remove(0).1)
+}
+
 /// Evolves the run described by `param_path` (DIR/run.toml) from DIR's first snapshot, or
 /// with `resume` from its newest complete one, writing snapshots and DIR/evolution.ev.
 pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary> {
@@ -411,8 +438,8 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
             dir.display()
         )));
     };
-    let (start_index, start_path) = if resume {
-        snaps.last().cloned().expect("non-empty")
+    let (start_index, start_path, snap) = if resume {
+        newest_readable(&snaps)?
     } else {
         if let Some((i, _)) = snaps.iter().find(|(i, _)| i > first_index) {
             return Err(Error::Usage(format!(
@@ -420,9 +447,10 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
                 dir.display()
             )));
         }
-        snaps[0].clone()
+        let (i, path) = snaps[0].clone();
+        let snap = snapshot::read(&path)?;
+        (i, path, snap)
     };
-    let snap = snapshot::read(&start_path)?;
     if snap.problem != params.run.problem {
         return Err(Error::Usage(format!(
             "{} is a `{}` snapshot but {} describes `{}`",

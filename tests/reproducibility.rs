@@ -99,6 +99,33 @@ fn resumed_run_equals_uninterrupted_run() {
     }
 }
 
+/// A snapshot damaged after it was written (here the newest, overwritten with junk): `--resume`
+/// moves it aside to NAME.unreadable and resumes from the one before, and the run still equals
+/// the uninterrupted one.
+#[test]
+fn resume_passes_over_a_damaged_newest_snapshot() {
+    let kind = Kind::Sod;
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    small_run(a.path(), kind, 2.0 * kind.dt_out());
+    small_run(b.path(), kind, 2.0 * kind.dt_out());
+    run_with_threads(a.path(), 2, false);
+    run_with_threads(b.path(), 2, false);
+    let newest = b.path().join("snap_00002.h5");
+    let good = std::fs::read(&newest).unwrap();
+    std::fs::write(&newest, &good[..good.len() / 2]).unwrap();
+    run_with_threads(b.path(), 2, true);
+    let aside = b.path().join("snap_00002.h5.unreadable");
+    assert_eq!(std::fs::read(&aside).unwrap(), &good[..good.len() / 2]);
+    assert_same_run(a.path(), b.path());
+    // with no readable snapshot at all, the newest's error, and nothing is moved
+    let c = tempfile::tempdir().unwrap();
+    small_run(c.path(), kind, kind.dt_out());
+    std::fs::write(c.path().join("snap_00000.h5"), b"junk").unwrap();
+    let err = simulation::run(&c.path().join("run.toml"), true, false).unwrap_err();
+    assert!(err.to_string().contains("snap_00000.h5"), "{err}");
+    assert!(c.path().join("snap_00000.h5").exists());
+}
+
 #[test]
 fn self_gravity_and_sinks_are_reproducible_and_resume_exactly() {
     sink_collapse_reproducible(Kind::SinkCollapse);
