@@ -6,20 +6,20 @@ use serde::{Deserialize, Serialize};
 
 /// Gravitational constant [cm³ g⁻¹ s⁻²] (Phantom's value).
 pub const G_CGS: f64 = 6.672041e-8;
-/// Solar mass [g] (Phantom's value).
+/// Solar mass \[g\] (Phantom's value).
 pub const SOLAR_MASS_G: f64 = 1.9891e33;
-/// Julian-ish year used by Phantom [s].
+/// Julian-ish year used by Phantom \[s\].
 pub const YEAR_S: f64 = 3.1556926e7;
-/// Astronomical unit [cm].
+/// Astronomical unit \[cm\].
 pub const AU_CM: f64 = 1.496e13;
 
 /// Code units of one run: lengths in `udist` cm, masses in `umass` g, and G = μ0 = 1.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Units {
-    /// length unit [cm]
+    /// length unit \[cm\]
     pub udist: f64,
-    /// mass unit [g]
+    /// mass unit \[g\]
     pub umass: f64,
 }
 
@@ -36,12 +36,12 @@ impl Units {
         *self == Units::DIMENSIONLESS
     }
 
-    /// Time unit with G = 1 [s]: sqrt(udist³ / (G umass)).
+    /// Time unit with G = 1 \[s\]: sqrt(udist³ / (G umass)).
     pub fn utime(&self) -> f64 {
         (self.udist.powi(3) / (G_CGS * self.umass)).sqrt()
     }
 
-    /// Magnetic field unit [G] such that μ0 = 1: sqrt(4π umass / udist) / utime.
+    /// Magnetic field unit \[G\] such that μ0 = 1: sqrt(4π umass / udist) / utime.
     pub fn umagfd(&self) -> f64 {
         (4.0 * std::f64::consts::PI * self.umass / self.udist).sqrt() / self.utime()
     }

@@ -11,7 +11,7 @@ use crate::lane::Lane;
 pub struct DensitySums<L> {
     /// Σ m_b f(q_ab)
     pub rho: L,
-    /// Σ m_b [3f + q f'](q_ab)
+    /// Σ m_b (3f + q f')(q_ab)
     pub dwdh: L,
     /// Σ m_b (v_ab·r̂) f'(q_ab)
     pub divv: L,

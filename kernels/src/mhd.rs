@@ -45,9 +45,9 @@ impl std::str::FromStr for Formalism {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ResistivitySignal {
-    /// [PAPER] ᾱ_B (v̄_s + 2|w_ab|) with the mean density ρ̄_ab
+    /// The paper's (spec §6.2): ᾱ_B (v̄_s + 2|w_ab|) with the mean density ρ̄_ab
     Fast,
-    /// [PHANTOM] |v_ab × r̂_ab| with each particle's own density
+    /// Phantom's: |v_ab × r̂_ab| with each particle's own density
     VCrossR,
 }
 

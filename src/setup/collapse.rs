@@ -14,7 +14,7 @@ use crate::particles::Particles;
 use crate::units::{Units, AU_CM, SOLAR_MASS_G, YEAR_S};
 use std::f64::consts::PI;
 
-/// Cloud radius [cm]: 4e16, not the paper's misprinted 4e15 (spec §13).
+/// Cloud radius \[cm\]: 4e16, not the paper's misprinted 4e15 (spec §13).
 pub const CLOUD_RADIUS_CM: f64 = 4e16;
 /// Angular velocity of the cloud [rad/s] (paper §3).
 pub const OMEGA_RAD_S: f64 = 1.77e-13;
@@ -33,11 +33,11 @@ pub const RHO_C2_CGS: f64 = 1e-10;
 pub struct CollapseOptions {
     /// particles in the cloud (the medium gets as many as equal masses give)
     pub n_sphere: usize,
-    /// angle between the field and the rotation axis [degrees]
+    /// angle between the field and the rotation axis \[degrees\]
     pub theta_deg: f64,
     /// mass-to-flux ratio in units of the critical value
     pub mu: f64,
-    /// accretion radius of sinks [au]
+    /// accretion radius of sinks \[au\]
     pub r_acc_au: f64,
     /// sink creation density [g/cm³]
     pub rho_sink_cgs: f64,
@@ -45,7 +45,7 @@ pub struct CollapseOptions {
     /// box side in cloud radii
     pub box_factor: f64,
     pub formalism: Formalism,
-    /// end time and snapshot interval [t_ff]
+    /// end time and snapshot interval \[t_ff\]
     pub t_end_tff: f64,
     pub dt_out_tff: f64,
 }
@@ -88,7 +88,7 @@ pub struct CollapseSummary {
     /// the pressures balance exactly)
     pub density_contrast: f64,
     pub particle_mass_msun: f64,
-    /// smoothing length of the cloud [au]
+    /// smoothing length of the cloud \[au\]
     pub h0_au: f64,
 }
 

@@ -3,7 +3,7 @@
 //! least that far where Phantom stops at 1.022), standard to 1.03; the checks are the sink's
 //! formation time, and at 1.021 t_ff the outflow: its speeds, its balance across the disc
 //! plane, and the contrast between average-h and standard. A snapshot is written at the
-//! check time into OUT/<formalism>/ for pictures.
+//! check time into `OUT/<formalism>/` for pictures.
 
 use super::Report;
 use crate::analysis::outflow::{outflow, Outflow, OutflowOptions};
@@ -20,13 +20,13 @@ use std::time::Instant;
 #[derive(Clone, Debug)]
 pub struct CollapseRun {
     pub formalism: Formalism,
-    /// formation time of the first sink [t_ff] (NaN if none formed)
+    /// formation time of the first sink \[t_ff\] (NaN if none formed)
     pub t_sink: f64,
-    /// wall time until ρ_max first reached the sink density, or a sink formed [s]
+    /// wall time until ρ_max first reached the sink density, or a sink formed \[s\]
     pub wall_to_sink_density: f64,
     pub wall_seconds: f64,
     pub particle_updates: u64,
-    /// the time the run reached [t_ff], and the error that stopped it early, if any
+    /// the time the run reached \[t_ff\], and the error that stopped it early, if any
     pub t_reached: f64,
     pub failure: Option<String>,
     /// the outflow at the check time, in km/s and M_⊙ (None if the run stopped before)
