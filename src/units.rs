@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Gravitational constant [cm³ g⁻¹ s⁻²] (Phantom's value).
+/// Gravitational constant \[cm³ g⁻¹ s⁻²\] (Phantom's value).
 pub const G_CGS: f64 = 6.672041e-8;
 /// Solar mass \[g\] (Phantom's value).
 pub const SOLAR_MASS_G: f64 = 1.9891e33;
@@ -46,12 +46,12 @@ impl Units {
         (4.0 * std::f64::consts::PI * self.umass / self.udist).sqrt() / self.utime()
     }
 
-    /// Density unit [g cm⁻³].
+    /// Density unit \[g cm⁻³\].
     pub fn udens(&self) -> f64 {
         self.umass / self.udist.powi(3)
     }
 
-    /// Velocity unit [cm s⁻¹].
+    /// Velocity unit \[cm s⁻¹\].
     pub fn uvel(&self) -> f64 {
         self.udist / self.utime()
     }

@@ -16,15 +16,15 @@ use std::f64::consts::PI;
 
 /// Cloud radius \[cm\]: 4e16, not the paper's misprinted 4e15 (spec §13).
 pub const CLOUD_RADIUS_CM: f64 = 4e16;
-/// Angular velocity of the cloud [rad/s] (paper §3).
+/// Angular velocity of the cloud \[rad/s\] (paper §3).
 pub const OMEGA_RAD_S: f64 = 1.77e-13;
-/// Isothermal sound speed of the cloud [cm/s] (paper §3).
+/// Isothermal sound speed of the cloud \[cm/s\] (paper §3).
 pub const SOUND_SPEED_CM_S: f64 = 2.2e4;
 /// Cloud-to-medium density ratio (paper §3).
 pub const DENSITY_CONTRAST: f64 = 30.0;
 /// c1 of the critical mass-to-flux ratio (paper eq. 30; Mouschovias & Spitzer 1976).
 pub const C1: f64 = 0.53;
-/// Barotropic break densities [g/cm³] (paper eq. 26).
+/// Barotropic break densities \[g/cm³\] (paper eq. 26).
 pub const RHO_C1_CGS: f64 = 1e-14;
 pub const RHO_C2_CGS: f64 = 1e-10;
 
@@ -39,7 +39,7 @@ pub struct CollapseOptions {
     pub mu: f64,
     /// accretion radius of sinks \[au\]
     pub r_acc_au: f64,
-    /// sink creation density [g/cm³]
+    /// sink creation density \[g/cm³\]
     pub rho_sink_cgs: f64,
     pub lattice: Lattice,
     /// box side in cloud radii

@@ -106,7 +106,7 @@ pub fn collapse_run(
     Ok(run)
 }
 
-/// How far the average-h run goes [t_ff].
+/// How far the average-h run goes \[t_ff\].
 const AVERAGE_H_END: f64 = 1.05;
 
 /// Both formalisms at `n_sphere` (r_acc = `r_acc_au`), checked against tests.md P2.
