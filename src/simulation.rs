@@ -390,7 +390,7 @@ pub struct RunSummary {
     pub wall_seconds: f64,
 }
 
-/// The newest of `snaps` that reads, for `--resume`. Snapshots are renamed into place only
+/// The newest of `snaps` that reads (`snaps` not empty). Snapshots are renamed into place only
 /// when complete, so one that does not read was damaged later (a full disk, a bad copy): each
 /// such newer one is moved aside to NAME.unreadable, with a warning, so that nothing is lost
 /// and the resumed run writes its index afresh. With none readable, the newest's error.
@@ -418,7 +418,7 @@ fn newest_readable(snaps: &[(usize, PathBuf)]) -> Result<(usize, PathBuf, snapsh
 }
 
 /// Evolves the run described by `param_path` (DIR/run.toml) from DIR's first snapshot, or
-/// with `resume` from its newest complete one, writing snapshots and DIR/evolution.ev.
+/// with `resume` from its newest readable one, writing snapshots and DIR/evolution.ev.
 pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary> {
     let params = RunParams::load(param_path)?;
     let dir = param_path
@@ -438,8 +438,9 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
             dir.display()
         )));
     };
-    let (start_index, start_path, snap) = if resume {
-        newest_readable(&snaps)?
+    // a fresh run starts from the setup's snapshot alone
+    let starts = if resume {
+        &snaps[..]
     } else {
         if let Some((i, _)) = snaps.iter().find(|(i, _)| i > first_index) {
             return Err(Error::Usage(format!(
@@ -447,10 +448,9 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
                 dir.display()
             )));
         }
-        let (i, path) = snaps[0].clone();
-        let snap = snapshot::read(&path)?;
-        (i, path, snap)
+        &snaps[..1]
     };
+    let (start_index, start_path, snap) = newest_readable(starts)?;
     if snap.problem != params.run.problem {
         return Err(Error::Usage(format!(
             "{} is a `{}` snapshot but {} describes `{}`",

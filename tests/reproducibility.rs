@@ -99,7 +99,7 @@ fn resumed_run_equals_uninterrupted_run() {
     }
 }
 
-/// A snapshot damaged after it was written (here the newest, overwritten with junk): `--resume`
+/// A snapshot damaged after it was written (here the newest, cut to half its length): `--resume`
 /// moves it aside to NAME.unreadable and resumes from the one before, and the run still equals
 /// the uninterrupted one.
 #[test]
