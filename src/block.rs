@@ -35,6 +35,10 @@ const BLOCK_TICKS: u64 = 1 << (MAX_BIN + 1);
 /// Particles per chunk of [`GasSteps::predict`].
 const PREDICT_CHUNK: usize = 1024;
 
+/// Fewest particles ending a step per parallel task of the new-bin choice: a tick's few
+/// (often a handful) are not worth waking a thread for.
+const BOOKKEEPING_CHUNK: usize = 256;
+
 /// Bins a particle may differ from its neighbours by under the limiter (a factor 2² = 4).
 const LIMITER_BINS: u32 = 2;
 
@@ -248,53 +252,37 @@ impl GasSteps {
         });
     }
 
-    /// Keeps the current derivatives of the particles at their midpoint as k2.
-    fn record_midpoints(&mut self, p: &mut Particles, prm: &RunParams, mids: &[bool]) {
-        if !mids.contains(&true) {
-            return;
-        }
+    /// Keeps the current derivatives of the particles at their midpoint (indices `mids`)
+    /// as k2.
+    fn record_midpoints(&mut self, p: &mut Particles, prm: &RunParams, mids: &[usize]) {
         for ((_, k, _), [_, _, k2]) in evolved(p, prm).into_iter().zip(&mut self.vars) {
-            k2.par_iter_mut()
-                .zip(k.par_iter())
-                .zip(mids)
-                .for_each(|((k2, k), &m)| {
-                    if m {
-                        *k2 = *k;
-                    }
-                });
-        }
-        for (i, &m) in mids.iter().enumerate() {
-            if m {
-                self.divv[1][i] = p.divv[i];
-                self.phase[i].has_k2 = true;
+            for &i in mids {
+                k2[i] = k[i];
             }
+        }
+        for &i in mids {
+            self.divv[1][i] = p.divv[i];
+            self.phase[i].has_k2 = true;
         }
     }
 
-    /// Starts new steps at `tick` for the particles that ended one: y0, k1 from the current
-    /// state and derivatives, in the bins already set.
-    fn restart(&mut self, p: &mut Particles, prm: &RunParams, ends: &[bool], tick: u64) {
-        if !ends.contains(&true) {
-            return;
-        }
+    /// Starts new steps at `tick` for the particles that ended one (indices `ends`): y0, k1
+    /// from the current state and derivatives, in the bins already set.
+    fn restart(&mut self, p: &mut Particles, prm: &RunParams, ends: &[usize], tick: u64) {
         for ((y, k, _), [y0, k1, _]) in evolved(p, prm).into_iter().zip(&mut self.vars) {
-            for (i, &e) in ends.iter().enumerate() {
-                if e {
-                    y0[i] = y[i];
-                    k1[i] = k[i];
-                }
+            for &i in ends {
+                y0[i] = y[i];
+                k1[i] = k[i];
             }
         }
-        for (i, &e) in ends.iter().enumerate() {
-            if e {
-                for d in 0..3 {
-                    self.x0[d][i] = p.pos[d][i];
-                }
-                self.h0[i] = p.h[i];
-                self.divv[0][i] = p.divv[i];
-                self.phase[i].start = tick;
-                self.phase[i].has_k2 = false;
+        for &i in ends {
+            for d in 0..3 {
+                self.x0[d][i] = p.pos[d][i];
             }
+            self.h0[i] = p.h[i];
+            self.divv[0][i] = p.divv[i];
+            self.phase[i].start = tick;
+            self.phase[i].has_k2 = false;
         }
     }
 }
@@ -345,6 +333,12 @@ fn events(phase: &[Phase], woken: &[Option<u64>], tick: u64) -> (Vec<bool>, Vec<
             (at_event && !end, end)
         })
         .unzip()
+}
+
+/// The indices where `flags` holds, in order: the per-particle bookkeeping of a tick runs
+/// over these, so that it costs in proportion to the particles with an event.
+fn indices(flags: &[bool]) -> Vec<usize> {
+    (0..flags.len()).filter(|&i| flags[i]).collect()
 }
 
 impl Simulation {
@@ -408,7 +402,8 @@ impl Simulation {
             let time = t_start + tick as f64 * unit;
             let (mids, ends) = events(&gas.phase, &gas.woken, tick);
             let active: Vec<bool> = mids.iter().zip(&ends).map(|(m, e)| m | e).collect();
-            let gas_event = active.par_iter().any(|&a| a);
+            let (mid_idx, end_idx) = (indices(&mids), indices(&ends));
+            let gas_event = !mid_idx.is_empty() || !end_idx.is_empty();
             gas.predict(&mut self.parts, &prm, tick, unit, gas_event);
             sinks.predict(&mut self.parts, tick, unit);
             self.state.time = time;
@@ -437,15 +432,13 @@ impl Simulation {
                     bin_step(deepest(&gas.phase), length),
                 );
             }
-            gas.record_midpoints(&mut self.parts, &prm, &mids);
+            gas.record_midpoints(&mut self.parts, &prm, &mid_idx);
             // new bins for the particles that ended a step
             let p = &self.parts;
-            let new_bins: Vec<Option<u32>> = (0..p.len())
-                .into_par_iter()
-                .map(|i| {
-                    if !ends[i] {
-                        return Ok(None);
-                    }
+            let new_bins: Vec<Result<u32>> = end_idx
+                .par_iter()
+                .with_min_len(BOOKKEEPING_CHUNK)
+                .map(|&i| {
                     let ph = gas.phase[i];
                     let (tau, ..) = ph.weights(tick, unit);
                     let v0 = std::array::from_fn(|d| gas.vars[d][0][i]);
@@ -459,25 +452,19 @@ impl Simulation {
                             stall_hint(p)
                         )));
                     }
-                    Ok(Some(next_bin(ph.bin, wanted, tick, length)))
+                    Ok(next_bin(ph.bin, wanted, tick, length))
                 })
-                .collect::<Result<_>>()?;
-            for (ph, b) in gas.phase.iter_mut().zip(&new_bins) {
-                if let Some(b) = b {
-                    ph.bin = *b;
-                }
+                .collect();
+            for (&i, bin) in end_idx.iter().zip(new_bins) {
+                gas.phase[i].bin = bin?;
+                // a wake is spent once the particle has ended its step
+                gas.woken[i] = None;
             }
-            // a wake is spent once the particle has ended its step
-            gas.woken
-                .iter_mut()
-                .zip(&ends)
-                .filter(|(_, &e)| e)
-                .for_each(|(w, _)| *w = None);
             if prm.integrator.neighbour_limiter {
                 let tree = self.tree.as_ref().expect("tree built");
                 limit_steps(tree, &self.parts, &prm.domain, &ends, lists, &mut gas, tick);
             }
-            gas.restart(&mut self.parts, &prm, &ends, tick);
+            gas.restart(&mut self.parts, &prm, &end_idx, tick);
             // the sinks: at their step's midpoint keep k2, at its end choose the next step,
             // accrete and try to form a new sink from gas at the end of its step
             let sink_mid = have_sinks && tick == sinks.phase.next_event() && !sinks.phase.has_k2;

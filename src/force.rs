@@ -8,7 +8,7 @@
 
 use crate::eos::{evolves_u, pressure_sound_speed};
 use crate::magnetic::{cleaning_speed, magnetosonic_speed, psi_of, FieldDerivatives};
-use crate::neighbours::{map_groups, CandidateList, Candidates, Reach, Reached};
+use crate::neighbours::{complete_lists, map_groups, CandidateList, Candidates, Reach, Reached};
 use crate::params::{Domain, Formalism, MhdParams, PsiForm, RunParams};
 use crate::particles::{Active, Particles};
 use crate::tree::{wrap, Tree};
@@ -33,24 +33,62 @@ fn per_particle(n: usize, g: &(dyn Fn(usize) -> f64 + Sync)) -> Vec<f64> {
     (0..n).into_par_iter().map(g).collect()
 }
 
-fn thermo(parts: &Particles, prm: &RunParams) -> Thermo {
+/// Sets `out[i] = g(i)` for the active particles, leaving the others as they are.
+fn per_active(out: &mut [f64], active: Active, g: &(dyn Fn(usize) -> f64 + Sync)) {
+    out.par_iter_mut().enumerate().for_each(|(i, o)| {
+        if active.has(i) {
+            *o = g(i);
+        }
+    });
+}
+
+/// The values of the particles that `needed` flags (every particle if `None`), zero for
+/// the others: a block step's pass reads only the candidates of its active groups.
+fn thermo(parts: &Particles, prm: &RunParams, needed: Option<&[bool]>) -> Thermo {
     let n = parts.len();
+    let want = |i: usize| needed.is_none_or(|m| m[i]);
+    let each =
+        |g: &(dyn Fn(usize) -> f64 + Sync)| per_particle(n, &|i| if want(i) { g(i) } else { 0.0 });
     let (pressure, c_sound): (Vec<f64>, Vec<f64>) = (0..n)
         .into_par_iter()
-        .map(|i| pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i]))
+        .map(|i| {
+            if want(i) {
+                pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i])
+            } else {
+                (0.0, 0.0)
+            }
+        })
         .unzip();
     let psi = match &prm.mhd {
-        Some(mhd) if mhd.cleaning => per_particle(n, &|i| psi_of(parts, i, c_sound[i], mhd)),
+        Some(mhd) if mhd.cleaning => each(&|i| psi_of(parts, i, c_sound[i], mhd)),
         Some(_) => vec![0.0; n],
         None => Vec::new(),
     };
     Thermo {
-        rho_inv: per_particle(n, &|i| 1.0 / parts.rho[i]),
-        omega_inv: per_particle(n, &|i| 1.0 / parts.omega[i]),
-        h_inv: per_particle(n, &|i| 1.0 / parts.h[i]),
+        rho_inv: each(&|i| 1.0 / parts.rho[i]),
+        omega_inv: each(&|i| 1.0 / parts.omega[i]),
+        h_inv: each(&|i| 1.0 / parts.h[i]),
         pressure,
         c_sound,
         psi,
+    }
+}
+
+/// Which particles are a candidate of some active group (`None`: all are active).
+fn candidates_needed(
+    n: usize,
+    lists: &[Option<CandidateList>],
+    active: Active,
+) -> Option<Vec<bool>> {
+    match active {
+        Active::All => None,
+        Active::Only(_) => {
+            let mut needed = vec![false; n];
+            for &j in lists.iter().flatten().flat_map(|l| &l.idx) {
+                needed[j] = true;
+            }
+            Some(needed)
+        }
     }
 }
 
@@ -193,7 +231,10 @@ pub fn compute_forces<L: Lane>(
     lists: &[Option<CandidateList>],
     active: Active,
 ) -> ForceStats {
-    let th = thermo(parts, prm);
+    let fresh = complete_lists(tree, parts, domain, lists, active);
+    let lists = fresh.as_deref().unwrap_or(lists);
+    let needed = candidates_needed(parts.len(), lists, active);
+    let th = thermo(parts, prm, needed.as_deref());
     let diss = Dissipation {
         alpha_u: if evolves_u(&prm.eos) {
             prm.conductivity.alpha_u
@@ -258,12 +299,12 @@ pub fn compute_forces<L: Lane>(
         }
     }
     let v = prm.viscosity;
+    // in place, the active particles only
+    let mut dalpha = std::mem::take(&mut parts.dalpha);
     // sqrt(c² + v_A²), which is c without a field
     let signal_speed = |i: usize| magnetosonic_speed(th.c_sound[i], parts.b2(i), parts.rho[i]);
-    parts.dalpha = per_particle(parts.len(), &|i| {
-        if !active.has(i) {
-            parts.dalpha[i]
-        } else if v.switch {
+    per_active(&mut dalpha, active, &|i| {
+        if v.switch {
             // Morris & Monaghan (1997), sphNG form (spec §6.1): τ = h / (0.2 v_s)
             let tau = parts.h[i] / (0.2 * signal_speed(i)).max(1e-300);
             -(parts.alpha[i] - v.alpha_min) / tau + (-parts.divv[i]).max(0.0)
@@ -271,11 +312,10 @@ pub fn compute_forces<L: Lane>(
             0.0
         }
     });
+    parts.dalpha = dalpha;
     if let Some(mhd) = &prm.mhd {
-        parts.dpsi = per_particle(parts.len(), &|i| {
-            if !active.has(i) {
-                return parts.dpsi[i];
-            }
+        let mut dpsi = std::mem::take(&mut parts.dpsi);
+        per_active(&mut dpsi, active, &|i| {
             if !mhd.cleaning {
                 return 0.0;
             }
@@ -290,6 +330,7 @@ pub fn compute_forces<L: Lane>(
                 - mhd.sigma_clean * c_h * psi / parts.h[i]
                 - 0.5 * psi * parts.divv[i]
         });
+        parts.dpsi = dpsi;
     }
     stats
 }

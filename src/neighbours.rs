@@ -207,10 +207,42 @@ pub fn gather<'b>(
     Candidates::build(bump, &list, tree, parts, domain, group)
 }
 
+/// Every active group's candidate list for the force pass's pairs: the density pass's, or
+/// a fresh walk where it dropped them; `None` when none is missing (the density pass's
+/// serve as they are).
+pub fn complete_lists(
+    tree: &Tree,
+    parts: &Particles,
+    domain: &Domain,
+    lists: &[Option<CandidateList>],
+    active: Active,
+) -> Option<Vec<Option<CandidateList>>> {
+    use rayon::prelude::*;
+    let is_active = |g: usize| active.any(tree.nodes[g].start..tree.nodes[g].end);
+    let complete = tree
+        .groups
+        .iter()
+        .zip(lists)
+        .all(|(&g, l)| l.is_some() || !is_active(g));
+    (!complete).then(|| {
+        tree.groups
+            .par_iter()
+            .zip(lists)
+            .map(|(&g, l)| match l {
+                Some(l) => Some(l.clone()),
+                None if is_active(g) => {
+                    Some(find(tree, parts, domain, g, Search::Mutual { margin: 1.0 }))
+                }
+                None => None,
+            })
+            .collect()
+    })
+}
+
 /// Runs `f` on every group of the tree that holds an active particle, in parallel (in
-/// `tree.groups` order; `None` for the others), each with its candidate cache built from the
-/// density pass's list (`None`: a fresh walk for the force pass's pairs) in a per-task
-/// arena: the loop of the field and force passes.
+/// `tree.groups` order; `None` for the others), each with its candidate cache built from its
+/// list (every active group has one: [`complete_lists`]) in a per-task arena: the loop of
+/// the force pass.
 pub fn map_groups<T: Send>(
     tree: &Tree,
     parts: &Particles,
@@ -229,10 +261,10 @@ pub fn map_groups<T: Send>(
                 return None;
             }
             bump.reset();
-            let cands = match list {
-                Some(list) => Candidates::build(bump, list, tree, parts, domain, g),
-                None => gather(bump, tree, parts, domain, g, Search::Mutual { margin: 1.0 }),
-            };
+            let list = list
+                .as_ref()
+                .expect("complete_lists lists every active group");
+            let cands = Candidates::build(bump, list, tree, parts, domain, g);
             Some(f(bump, &cands, g))
         })
         .collect()

@@ -88,7 +88,7 @@ pub(crate) fn evaluate(
             compute_density::<f64>(parts, tree, domain, &params.density, soft, active)?
         }
     };
-    tree.refresh(parts);
+    tree.refresh_h(parts);
     if params.mhd.is_some() {
         set_field(parts);
     }
@@ -195,7 +195,7 @@ impl Simulation {
             KernelPath::Scalar => compute_density::<f64>(p, tree, domain, dens, soft, all)?.0,
         };
         // the boxes' h_max must be those of the new h: gravity's opening rule reads them
-        tree.refresh(p);
+        tree.refresh_h(p);
         Ok(())
     }
 

@@ -104,19 +104,34 @@ impl Tree {
 
     /// Refits every box and h_max to the current positions and smoothing lengths.
     pub fn refresh(&mut self, parts: &Particles) {
+        self.refit(parts, true);
+    }
+
+    /// Refits every h_max to the current smoothing lengths, the particles not having moved
+    /// since the last refresh (after a density pass).
+    pub fn refresh_h(&mut self, parts: &Particles) {
+        self.refit(parts, false);
+    }
+
+    fn refit(&mut self, parts: &Particles, moved: bool) {
         let fitted: Vec<([f64; 3], [f64; 3], f64)> = self
             .leaves
             .par_iter()
             .map(|&l| {
                 let n = &self.nodes[l];
-                let mut lo = [f64::INFINITY; 3];
-                let mut hi = [f64::NEG_INFINITY; 3];
+                let (mut lo, mut hi) = (n.lo, n.hi);
                 let mut hmax = 0.0f64;
-                for i in n.start..n.end {
-                    for d in 0..3 {
-                        lo[d] = lo[d].min(parts.pos[d][i]);
-                        hi[d] = hi[d].max(parts.pos[d][i]);
+                if moved {
+                    lo = [f64::INFINITY; 3];
+                    hi = [f64::NEG_INFINITY; 3];
+                    for i in n.start..n.end {
+                        for d in 0..3 {
+                            lo[d] = lo[d].min(parts.pos[d][i]);
+                            hi[d] = hi[d].max(parts.pos[d][i]);
+                        }
                     }
+                }
+                for i in n.start..n.end {
                     hmax = hmax.max(parts.h[i]);
                 }
                 (lo, hi, hmax)
@@ -165,20 +180,23 @@ impl Tree {
     /// subtrees are independent and done in parallel, then the nodes above them.
     pub fn moments(&self, parts: &Particles) -> Vec<Moments> {
         let mut out = vec![Moments::default(); self.nodes.len()];
-        let subtrees: Vec<Vec<Moments>> = self
-            .groups
-            .par_iter()
-            .map(|&g| {
-                let mut local = vec![Moments::default(); self.nodes[g].next - g];
-                for i in (g..self.nodes[g].next).rev() {
-                    local[i - g] = self.node_moments(i, parts, &local, g);
-                }
-                local
-            })
-            .collect();
-        for (&g, local) in self.groups.iter().zip(subtrees) {
-            out[g..g + local.len()].copy_from_slice(&local);
+        // each group's subtree is the node range g..next, in order and disjoint: written in
+        // place, one slice per task
+        let mut subtrees = Vec::with_capacity(self.groups.len());
+        let mut rest = &mut out[..];
+        let mut offset = 0;
+        for &g in &self.groups {
+            let (_, tail) = rest.split_at_mut(g - offset);
+            let (subtree, tail) = tail.split_at_mut(self.nodes[g].next - g);
+            subtrees.push((g, subtree));
+            rest = tail;
+            offset = self.nodes[g].next;
         }
+        subtrees.into_par_iter().for_each(|(g, local)| {
+            for i in (g..self.nodes[g].next).rev() {
+                local[i - g] = self.node_moments(i, parts, local, g);
+            }
+        });
         // the nodes above the groups: those of more than GROUP_SIZE particles, as `split`
         // defines the groups
         for i in (0..self.nodes.len()).rev() {
