@@ -201,14 +201,14 @@ pub fn gravity(ns: &[usize], repeats: usize) -> Result<Vec<GravityTiming>> {
     let mut out = Vec::new();
     for &n in ns {
         let mut sim = crate::validate::gravity::g1_sphere(n, 1e-4)?;
-        let tree = sim.tree().clone();
+        let mut tree = sim.tree().clone();
         let prm = GravityParams::default();
         let domain = sim.params.domain;
         let mut times = Vec::new();
         let mut stats = Default::default();
         for _ in 0..repeats.max(1) {
             let t0 = Instant::now();
-            stats = compute_gravity::<Simd>(&mut sim.parts, &tree, &domain, &prm, Active::All);
+            stats = compute_gravity::<Simd>(&mut sim.parts, &mut tree, &domain, &prm, Active::All);
             times.push(t0.elapsed().as_secs_f64());
         }
         let stats: crate::gravity::GravityStats = stats;

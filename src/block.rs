@@ -110,8 +110,14 @@ struct GasSteps {
     h0: Vec<f64>,
     /// ∇·v at the start and the midpoint (h is predicted with dh/dt = h ∇·v/3)
     divv: [Vec<f64>; 2],
-    /// y0, k1 and k2 of every evolved variable, in the integrator's order
-    vars: Vec<[Vec<f64>; 3]>,
+    /// y0, k1, k2 and the rate of every evolved variable, in the integrator's order
+    vars: Vec<[Vec<f64>; 4]>,
+    /// The rates of the current phase of each step (before the midpoint, after it): a
+    /// prediction is y0 + τ rate, the weights w1 k1 + w2 k2 of [`Phase::weights`] summed
+    /// once per phase instead of on every tick (the same operations, so the same values).
+    /// Positions: w1 v0 + w2 (v0 + half a1); ∇·v for h: w1 ∇·v0 + w2 ∇·v_mid.
+    x_rate: [Vec<f64>; 3],
+    divv_rate: Vec<f64>,
     bounds: Vec<Bounds>,
     /// the tick at which a particle the limiter woke ends its step early: the first
     /// multiple of the step of the bin it must reach, so that its next step starts on that
@@ -121,12 +127,13 @@ struct GasSteps {
 }
 
 impl GasSteps {
-    fn capture(p: &mut Particles, prm: &RunParams, phase: Vec<Phase>) -> Self {
+    fn capture(p: &mut Particles, prm: &RunParams, phase: Vec<Phase>, unit: f64) -> Self {
         let (vars, bounds) = evolved(p, prm)
             .into_iter()
-            .map(|(y, k, b)| ([y.clone(), k.clone(), vec![0.0; y.len()]], b))
+            .map(|(y, k, b)| ([y.clone(), k.clone(), vec![0.0; y.len()], k.clone()], b))
             .unzip();
-        GasSteps {
+        let n = p.len();
+        let mut gas = GasSteps {
             id: p.id.clone(),
             phase,
             x0: p.pos.clone(),
@@ -134,7 +141,27 @@ impl GasSteps {
             divv: [p.divv.clone(), p.divv.clone()],
             vars,
             bounds,
-            woken: vec![None; p.len()],
+            x_rate: std::array::from_fn(|_| vec![0.0; n]),
+            divv_rate: vec![0.0; n],
+            woken: vec![None; n],
+        };
+        gas.set_rates(&(0..n).collect::<Vec<_>>(), unit);
+        gas
+    }
+
+    /// Sets the rates of the particles `which` for the phase they are now in.
+    fn set_rates(&mut self, which: &[usize], unit: f64) {
+        for &i in which {
+            let (_, w1, w2, half) = self.phase[i].weights(self.phase[i].start, unit);
+            for d in 0..3 {
+                let [v0, a1, ..] = &self.vars[d];
+                let v_mid = v0[i] + half * a1[i];
+                self.x_rate[d][i] = w1 * v0[i] + w2 * v_mid;
+            }
+            self.divv_rate[i] = w1 * self.divv[0][i] + w2 * self.divv[1][i];
+            for [_, k1, k2, rate] in &mut self.vars {
+                rate[i] = w1 * k1[i] + w2 * k2[i];
+            }
         }
     }
 
@@ -143,6 +170,8 @@ impl GasSteps {
         let mut out: Vec<&mut Vec<f64>> = self.x0.iter_mut().collect();
         out.push(&mut self.h0);
         out.extend(self.divv.iter_mut());
+        out.extend(self.x_rate.iter_mut());
+        out.push(&mut self.divv_rate);
         for v in &mut self.vars {
             out.extend(v.iter_mut());
         }
@@ -192,14 +221,13 @@ impl GasSteps {
     /// particle on every tick and is bound by memory traffic, so it works in chunks whose
     /// weights stay in cache while each array of the chunk is predicted.
     fn predict(&self, p: &mut Particles, prm: &RunParams, tick: u64, unit: f64, full: bool) {
-        let weights = |start: usize, len: usize| -> Vec<(f64, f64, f64, f64)> {
+        let tau = |start: usize, len: usize| -> Vec<f64> {
             self.phase[start..start + len]
                 .iter()
-                .map(|ph| ph.weights(tick, unit))
+                .map(|ph| (tick - ph.start) as f64 * unit)
                 .collect()
         };
         let hfact = prm.density.hfact;
-        let [d0, d2] = &self.divv;
         let [x, y, z] = &mut p.pos;
         x.par_chunks_mut(PREDICT_CHUNK)
             .zip(y.par_chunks_mut(PREDICT_CHUNK))
@@ -208,21 +236,26 @@ impl GasSteps {
             .zip(p.rho.par_chunks_mut(PREDICT_CHUNK))
             .enumerate()
             .for_each(|(c, ((((x, y), z), h), rho))| {
-                let start = c * PREDICT_CHUNK;
-                let w = weights(start, x.len());
+                let range = c * PREDICT_CHUNK..c * PREDICT_CHUNK + x.len();
+                let tau = tau(range.start, x.len());
                 for (d, xd) in [x, y, z].into_iter().enumerate() {
-                    let [v0, a1, _] = &self.vars[d];
-                    for (j, xd) in xd.iter_mut().enumerate() {
-                        let (i, (tau, w1, w2, half)) = (start + j, w[j]);
-                        let v_mid = v0[i] + half * a1[i];
-                        *xd = self.x0[d][i] + tau * (w1 * v0[i] + w2 * v_mid);
+                    let (x0, rate) = (&self.x0[d][range.clone()], &self.x_rate[d][range.clone()]);
+                    for ((xd, tau), (x0, rate)) in xd.iter_mut().zip(&tau).zip(x0.iter().zip(rate))
+                    {
+                        *xd = x0 + tau * rate;
                     }
                 }
                 if full {
-                    for (j, (h, rho)) in h.iter_mut().zip(rho.iter_mut()).enumerate() {
-                        let (i, (tau, w1, w2, _)) = (start + j, w[j]);
-                        *h = self.h0[i] * (tau * (w1 * d0[i] + w2 * d2[i]) / 3.0).exp();
-                        *rho = p.mass[i] * (hfact / *h).powi(3);
+                    let (h0, rate) = (&self.h0[range.clone()], &self.divv_rate[range.clone()]);
+                    let mass = &p.mass[range.clone()];
+                    for (((h, rho), tau), ((h0, rate), m)) in h
+                        .iter_mut()
+                        .zip(rho.iter_mut())
+                        .zip(&tau)
+                        .zip(h0.iter().zip(rate).zip(mass))
+                    {
+                        *h = h0 * (tau * rate / 3.0).exp();
+                        *rho = m * (hfact / *h).powi(3);
                     }
                 }
             });
@@ -236,17 +269,20 @@ impl GasSteps {
             }
         }
         chunks.into_par_iter().enumerate().for_each(|(c, arrays)| {
-            let start = c * PREDICT_CHUNK;
             let Some(len) = arrays.first().map(|(_, ys)| ys.len()) else {
                 return;
             };
-            let w = weights(start, len);
+            let range = c * PREDICT_CHUNK..c * PREDICT_CHUNK + len;
+            let tau = tau(range.start, len);
             for (v, ys) in arrays {
-                let [y0, k1, k2] = &self.vars[v];
-                let (lo, hi) = self.bounds[v].unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
-                for (j, y) in ys.iter_mut().enumerate() {
-                    let (i, (tau, w1, w2, _)) = (start + j, w[j]);
-                    *y = (y0[i] + tau * (w1 * k1[i] + w2 * k2[i])).clamp(lo, hi);
+                let [y0, _, _, rate] = &self.vars[v];
+                let (y0, rate) = (&y0[range.clone()], &rate[range.clone()]);
+                let values = ys.iter_mut().zip(&tau).zip(y0.iter().zip(rate));
+                match self.bounds[v] {
+                    Some((lo, hi)) => values.for_each(|((y, tau), (y0, rate))| {
+                        *y = (y0 + tau * rate).clamp(lo, hi);
+                    }),
+                    None => values.for_each(|((y, tau), (y0, rate))| *y = y0 + tau * rate),
                 }
             }
         });
@@ -254,8 +290,8 @@ impl GasSteps {
 
     /// Keeps the current derivatives of the particles at their midpoint (indices `mids`)
     /// as k2.
-    fn record_midpoints(&mut self, p: &mut Particles, prm: &RunParams, mids: &[usize]) {
-        for ((_, k, _), [_, _, k2]) in evolved(p, prm).into_iter().zip(&mut self.vars) {
+    fn record_midpoints(&mut self, p: &mut Particles, prm: &RunParams, mids: &[usize], unit: f64) {
+        for ((_, k, _), [_, _, k2, _]) in evolved(p, prm).into_iter().zip(&mut self.vars) {
             for &i in mids {
                 k2[i] = k[i];
             }
@@ -264,12 +300,20 @@ impl GasSteps {
             self.divv[1][i] = p.divv[i];
             self.phase[i].has_k2 = true;
         }
+        self.set_rates(mids, unit);
     }
 
     /// Starts new steps at `tick` for the particles that ended one (indices `ends`): y0, k1
     /// from the current state and derivatives, in the bins already set.
-    fn restart(&mut self, p: &mut Particles, prm: &RunParams, ends: &[usize], tick: u64) {
-        for ((y, k, _), [y0, k1, _]) in evolved(p, prm).into_iter().zip(&mut self.vars) {
+    fn restart(
+        &mut self,
+        p: &mut Particles,
+        prm: &RunParams,
+        ends: &[usize],
+        tick: u64,
+        unit: f64,
+    ) {
+        for ((y, k, _), [y0, k1, ..]) in evolved(p, prm).into_iter().zip(&mut self.vars) {
             for &i in ends {
                 y0[i] = y[i];
                 k1[i] = k[i];
@@ -284,6 +328,7 @@ impl GasSteps {
             self.phase[i].start = tick;
             self.phase[i].has_k2 = false;
         }
+        self.set_rates(ends, unit);
     }
 }
 
@@ -379,7 +424,7 @@ impl Simulation {
         } else {
             deepest(&bins)
         };
-        let mut gas = GasSteps::capture(&mut self.parts, &prm, bins);
+        let mut gas = GasSteps::capture(&mut self.parts, &prm, bins, unit);
         let mut sinks = SinkSteps::capture(&self.parts, sink_phase(sink_bin));
         let mut tick = 0u64;
         let evolve_u = evolves_u(&prm.eos);
@@ -432,7 +477,7 @@ impl Simulation {
                     bin_step(deepest(&gas.phase), length),
                 );
             }
-            gas.record_midpoints(&mut self.parts, &prm, &mid_idx);
+            gas.record_midpoints(&mut self.parts, &prm, &mid_idx, unit);
             // new bins for the particles that ended a step
             let p = &self.parts;
             let new_bins: Vec<Result<u32>> = end_idx
@@ -464,7 +509,7 @@ impl Simulation {
                 let tree = self.tree.as_ref().expect("tree built");
                 limit_steps(tree, &self.parts, &prm.domain, &ends, lists, &mut gas, tick);
             }
-            gas.restart(&mut self.parts, &prm, &end_idx, tick);
+            gas.restart(&mut self.parts, &prm, &end_idx, tick, unit);
             // the sinks: at their step's midpoint keep k2, at its end choose the next step,
             // accrete and try to form a new sink from gas at the end of its step
             let sink_mid = have_sinks && tick == sinks.phase.next_event() && !sinks.phase.has_k2;

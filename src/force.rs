@@ -29,10 +29,6 @@ struct Thermo {
     psi: Vec<f64>,
 }
 
-fn per_particle(n: usize, g: &(dyn Fn(usize) -> f64 + Sync)) -> Vec<f64> {
-    (0..n).into_par_iter().map(g).collect()
-}
-
 /// Sets `out[i] = g(i)` for the active particles, leaving the others as they are.
 fn per_active(out: &mut [f64], active: Active, g: &(dyn Fn(usize) -> f64 + Sync)) {
     out.par_iter_mut().enumerate().for_each(|(i, o)| {
@@ -42,44 +38,63 @@ fn per_active(out: &mut [f64], active: Active, g: &(dyn Fn(usize) -> f64 + Sync)
     });
 }
 
-/// The values of the particles that `needed` flags (every particle if `None`), zero for
-/// the others: a block step's pass reads only the candidates of its active groups.
-fn thermo(parts: &Particles, prm: &RunParams, needed: Option<&[bool]>) -> Thermo {
+/// The values of the particles `needed` lists (every particle if `None`), zero for the
+/// others: a block step's pass reads only the candidates of its active groups.
+fn thermo(parts: &Particles, prm: &RunParams, needed: Option<&[usize]>) -> Thermo {
     let n = parts.len();
-    let want = |i: usize| needed.is_none_or(|m| m[i]);
-    let each =
-        |g: &(dyn Fn(usize) -> f64 + Sync)| per_particle(n, &|i| if want(i) { g(i) } else { 0.0 });
-    let (pressure, c_sound): (Vec<f64>, Vec<f64>) = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            if want(i) {
-                pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i])
-            } else {
-                (0.0, 0.0)
-            }
-        })
-        .unzip();
-    let psi = match &prm.mhd {
-        Some(mhd) if mhd.cleaning => each(&|i| psi_of(parts, i, c_sound[i], mhd)),
-        Some(_) => vec![0.0; n],
-        None => Vec::new(),
+    let cleaning = prm.mhd.as_ref().filter(|m| m.cleaning);
+    // P, c_s, ψ, 1/ρ, 1/Ω, 1/h
+    let values = |i: usize| -> [f64; 6] {
+        let (pressure, c_sound) = pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i]);
+        let psi = cleaning.map_or(0.0, |mhd| psi_of(parts, i, c_sound, mhd));
+        let h_inv = 1.0 / parts.h[i];
+        [
+            pressure,
+            c_sound,
+            psi,
+            1.0 / parts.rho[i],
+            1.0 / parts.omega[i],
+            h_inv,
+        ]
     };
+    let mut columns: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0.0; n]);
+    match needed {
+        None => {
+            let rows: Vec<[f64; 6]> = (0..n).into_par_iter().map(values).collect();
+            for (k, column) in columns.iter_mut().enumerate() {
+                column
+                    .par_iter_mut()
+                    .zip(&rows)
+                    .for_each(|(c, r)| *c = r[k]);
+            }
+        }
+        Some(list) => {
+            let rows: Vec<[f64; 6]> = list.par_iter().map(|&i| values(i)).collect();
+            for (&i, r) in list.iter().zip(&rows) {
+                for (column, &v) in columns.iter_mut().zip(r) {
+                    column[i] = v;
+                }
+            }
+        }
+    }
+    let [pressure, c_sound, psi, rho_inv, omega_inv, h_inv] = columns;
     Thermo {
-        rho_inv: each(&|i| 1.0 / parts.rho[i]),
-        omega_inv: each(&|i| 1.0 / parts.omega[i]),
-        h_inv: each(&|i| 1.0 / parts.h[i]),
         pressure,
         c_sound,
-        psi,
+        psi: if prm.mhd.is_some() { psi } else { Vec::new() },
+        rho_inv,
+        omega_inv,
+        h_inv,
     }
 }
 
-/// Which particles are a candidate of some active group (`None`: all are active).
+/// The candidates of the active groups, each once, in particle order (`None`: all are
+/// active).
 fn candidates_needed(
     n: usize,
     lists: &[Option<CandidateList>],
     active: Active,
-) -> Option<Vec<bool>> {
+) -> Option<Vec<usize>> {
     match active {
         Active::All => None,
         Active::Only(_) => {
@@ -87,7 +102,7 @@ fn candidates_needed(
             for &j in lists.iter().flatten().flat_map(|l| &l.idx) {
                 needed[j] = true;
             }
-            Some(needed)
+            Some((0..n).filter(|&i| needed[i]).collect())
         }
     }
 }

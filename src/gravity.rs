@@ -45,25 +45,17 @@ pub(crate) fn wraps(domain: &Domain, g: &GravityParams) -> bool {
 /// potential `gpot`. Needs h, Ω and ζ from the density pass and a refreshed tree.
 pub fn compute_gravity<L: Lane>(
     parts: &mut Particles,
-    tree: &Tree,
+    tree: &mut Tree,
     domain: &Domain,
     prm: &GravityParams,
     active: Active,
 ) -> GravityStats {
-    let moments = tree.moments(parts);
-    let h_inv: Vec<f64> = parts.h.par_iter().map(|h| 1.0 / h).collect();
-    let zeta_omega: Vec<f64> = (0..parts.len())
-        .into_par_iter()
-        .map(|i| parts.zeta[i] / parts.omega[i])
-        .collect();
-    let node_fields: Vec<[f64; NODE_FIELDS]> = moments.par_iter().map(Moments::fields).collect();
+    tree.refresh_moments(parts);
+    let tree = &*tree;
     let ctx = Ctx {
         parts,
         tree,
-        moments: &moments,
-        node_fields: &node_fields,
-        h_inv: &h_inv,
-        zeta_omega: &zeta_omega,
+        moments: tree.moments(),
         domain,
         prm,
         active,
@@ -122,10 +114,6 @@ struct Ctx<'a> {
     parts: &'a Particles,
     tree: &'a Tree,
     moments: &'a [Moments],
-    /// each node's [`Moments::fields`]
-    node_fields: &'a [[f64; NODE_FIELDS]],
-    h_inv: &'a [f64],
-    zeta_omega: &'a [f64],
     domain: &'a Domain,
     prm: &'a GravityParams,
     /// only these particles of a walked group are evaluated (the walk's sources serve them
@@ -147,6 +135,14 @@ struct Sources<'b> {
     /// the accepted nodes (unpadded), and their [`Moments::fields`] once the walk is done
     node_index: BVec<'b, usize>,
     node_fields: [BVec<'b, f64>; NODE_FIELDS],
+}
+
+/// Particle j's side of a softened pair: 1/h and the grad-h factor ζ/Ω.
+fn softening_side(parts: &Particles, j: usize) -> SofteningSide<f64> {
+    SofteningSide {
+        h_inv: 1.0 / parts.h[j],
+        zeta_omega: parts.zeta[j] / parts.omega[j],
+    }
 }
 
 fn gravity_group<L: Lane>(
@@ -223,8 +219,9 @@ fn gravity_group<L: Lane>(
                         src.pos[d].push(rel[d]);
                     }
                     src.mass.push(parts.mass[j]);
-                    src.h_inv.push(ctx.h_inv[j]);
-                    src.zeta_omega.push(ctx.zeta_omega[j]);
+                    let side = softening_side(parts, j);
+                    src.h_inv.push(side.h_inv);
+                    src.zeta_omega.push(side.zeta_omega);
                 }
             }
             node = n.next;
@@ -246,8 +243,10 @@ fn gravity_group<L: Lane>(
         }
         src.point_mass.push(0.0);
     }
-    for (k, field) in src.node_fields.iter_mut().enumerate() {
-        field.extend(src.node_index.iter().map(|&n| ctx.node_fields[n][k]));
+    for &n in &src.node_index {
+        for (field, value) in src.node_fields.iter_mut().zip(moments[n].fields()) {
+            field.push(value);
+        }
     }
     while !src.node_pos[0].len().is_multiple_of(L::WIDTH) {
         for d in 0..3 {
@@ -266,9 +265,10 @@ fn gravity_group<L: Lane>(
             let xa: [f64; 3] =
                 std::array::from_fn(|d| wrap(parts.pos[d][i] - gc[d], size[d], periodic));
             let xa_l = xa.map(L::splat);
+            let a_one = softening_side(parts, i);
             let a = SofteningSide {
-                h_inv: L::splat(ctx.h_inv[i]),
-                zeta_omega: L::splat(ctx.zeta_omega[i]),
+                h_inv: L::splat(a_one.h_inv),
+                zeta_omega: L::splat(a_one.zeta_omega),
             };
             let mut acc = GravityAcc::<L>::default();
             for c in (0..src.mass.len()).step_by(L::WIDTH) {
@@ -321,10 +321,7 @@ pub fn direct_sum(
 ) -> Vec<([f64; 3], f64)> {
     let size = domain.size();
     let periodic = wraps(domain, prm);
-    let side = |j: usize| SofteningSide {
-        h_inv: 1.0 / parts.h[j],
-        zeta_omega: parts.zeta[j] / parts.omega[j],
-    };
+    let side = |j: usize| softening_side(parts, j);
     targets
         .par_iter()
         .map(|&i| {

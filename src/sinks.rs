@@ -335,30 +335,20 @@ pub fn accrete(p: &mut Particles, domain: &Domain, time: f64) -> Vec<Accretion> 
     if ns == 0 {
         return Vec::new();
     }
-    let sinks = &p.sinks;
     let sep = Separation::hydro(domain);
-    let target: Vec<Option<usize>> = (0..p.len())
-        .into_par_iter()
-        .map(|i| {
-            let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
-            (0..ns)
-                .map(|s| {
-                    let d = sep.of(x, sinks.position(s));
-                    (dot(d, d), s)
-                })
-                .filter(|&(r2, s)| r2 < sinks.r_acc[s] * sinks.r_acc[s])
-                .min_by(|a, b| a.0.total_cmp(&b.0))
-                .map(|(_, s)| s)
-        })
-        .collect();
-    if target.iter().all(Option::is_none) {
+    let inside = inside_sinks(p, sep);
+    if inside.is_empty() {
         return Vec::new();
     }
     let mut events = Vec::new();
     for s in 0..ns {
         let mut bodies = Vec::new();
         // in id order, so the merge does not depend on the particle order
-        let mut mine: Vec<usize> = (0..p.len()).filter(|&i| target[i] == Some(s)).collect();
+        let mut mine: Vec<usize> = inside
+            .iter()
+            .filter(|&&(_, t)| t == s)
+            .map(|&(i, _)| i)
+            .collect();
         mine.sort_unstable_by_key(|&i| p.id[i]);
         let (xs, vs) = (p.sinks.position(s), p.sinks.velocity(s));
         for i in mine {
@@ -377,9 +367,64 @@ pub fn accrete(p: &mut Particles, domain: &Domain, time: f64) -> Vec<Accretion> 
             merge(&mut p.sinks, s, &bodies);
         }
     }
-    let keep: Vec<bool> = target.iter().map(Option::is_none).collect();
+    let mut keep = vec![true; p.len()];
+    for &(i, _) in &inside {
+        keep[i] = false;
+    }
     p.retain(&keep);
     events
+}
+
+/// Every gas particle inside a sink's accretion radius, with the nearest such sink, in
+/// particle order. Runs on every tick over all the gas, so SIMD batches screen the
+/// particles and only a batch with a lane inside is decided particle by particle.
+fn inside_sinks(p: &Particles, sep: Separation) -> Vec<(usize, usize)> {
+    let sinks = &p.sinks;
+    let nearest = |i: usize| -> Option<usize> {
+        let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
+        (0..sinks.len())
+            .map(|s| {
+                let d = sep.of(x, sinks.position(s));
+                (dot(d, d), s)
+            })
+            .filter(|&(r2, s)| r2 < sinks.r_acc[s] * sinks.r_acc[s])
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, s)| s)
+    };
+    // the screen's radius a little wider than r_acc, so that it never drops a lane the
+    // exact test would keep
+    let screen: Vec<([Simd; 3], Simd)> = (0..sinks.len())
+        .map(|s| {
+            let r = sinks.r_acc[s] * (1.0 + 1e-9);
+            (sinks.position(s).map(Simd::splat), Simd::splat(r * r))
+        })
+        .collect();
+    const CHUNK: usize = 4096;
+    (0..p.len())
+        .into_par_iter()
+        .step_by(CHUNK)
+        .flat_map_iter(|start| {
+            let end = (start + CHUNK).min(p.len());
+            let batches = start + (end - start) / Simd::WIDTH * Simd::WIDTH;
+            let mut hits = Vec::new();
+            let decide = |from: usize, to: usize, hits: &mut Vec<(usize, usize)>| {
+                hits.extend((from..to).filter_map(|i| nearest(i).map(|s| (i, s))));
+            };
+            for i in (start..batches).step_by(Simd::WIDTH) {
+                let x: [Simd; 3] = std::array::from_fn(|k| Simd::load(&p.pos[k], i));
+                let near = screen.iter().any(|(xs, r2_acc)| {
+                    let d = sep.lanes(x, *xs);
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    Simd::bitmask(r2.lt(*r2_acc)) != 0
+                });
+                if near {
+                    decide(i, i + Simd::WIDTH, &mut hits);
+                }
+            }
+            decide(batches, end, &mut hits);
+            hits
+        })
+        .collect()
 }
 
 /// Why a candidate did not become a sink (spec §9 creation tests, in the order applied).

@@ -5,7 +5,8 @@
 
 use crate::params::Domain;
 use crate::particles::Particles;
-use lodestar_kernels::gravity::Moments;
+use lodestar_kernels::gravity::{add_point_moments, Moments};
+use lodestar_kernels::{Lane, Simd};
 use rayon::prelude::*;
 
 /// Largest number of particles in a leaf: the granularity of the candidate chunks.
@@ -46,11 +47,14 @@ impl Node {
 #[derive(Clone, Debug)]
 pub struct Tree {
     pub nodes: Vec<Node>,
-    /// indices of the leaf nodes, in particle order
+    /// indices of the leaf nodes, in particle order (and so in node order)
     pub leaves: Vec<usize>,
     /// the groups of the pair loops: the largest nodes of at most GROUP_SIZE particles, in
     /// particle order (they partition the particles)
     pub groups: Vec<usize>,
+    /// every node's multipoles, as the last [`Tree::refresh_moments`] left them (kept
+    /// between calls, so that a block step's tick does not allocate them anew)
+    moments: Vec<Moments>,
 }
 
 impl Tree {
@@ -60,6 +64,7 @@ impl Tree {
             nodes: Vec::new(),
             leaves: Vec::new(),
             groups: Vec::new(),
+            moments: Vec::new(),
         };
         if !keys.is_empty() {
             tree.split(keys, 0, keys.len(), false);
@@ -113,60 +118,75 @@ impl Tree {
         self.refit(parts, false);
     }
 
+    /// Boxes (if `moved`) and h_max bottom-up: each group's subtree in parallel, then the
+    /// nodes above the groups.
     fn refit(&mut self, parts: &Particles, moved: bool) {
-        let fitted: Vec<([f64; 3], [f64; 3], f64)> = self
-            .leaves
-            .par_iter()
-            .map(|&l| {
-                let n = &self.nodes[l];
-                let (mut lo, mut hi) = (n.lo, n.hi);
-                let mut hmax = 0.0f64;
-                if moved {
-                    lo = [f64::INFINITY; 3];
-                    hi = [f64::NEG_INFINITY; 3];
-                    for i in n.start..n.end {
-                        for d in 0..3 {
-                            lo[d] = lo[d].min(parts.pos[d][i]);
-                            hi[d] = hi[d].max(parts.pos[d][i]);
-                        }
-                    }
-                }
-                for i in n.start..n.end {
-                    hmax = hmax.max(parts.h[i]);
-                }
-                (lo, hi, hmax)
-            })
+        let spans: Vec<(usize, usize)> = self
+            .groups
+            .iter()
+            .map(|&g| (g, self.nodes[g].next))
             .collect();
-        for (&l, (lo, hi, hmax)) in self.leaves.iter().zip(fitted) {
-            let n = &mut self.nodes[l];
-            n.lo = lo;
-            n.hi = hi;
-            n.hmax = hmax;
+        let mut subtrees = Vec::with_capacity(spans.len());
+        let mut rest = &mut self.nodes[..];
+        let mut offset = 0;
+        for &(g, next) in &spans {
+            let (_, tail) = rest.split_at_mut(g - offset);
+            let (subtree, tail) = tail.split_at_mut(next - g);
+            subtrees.push((g, subtree));
+            rest = tail;
+            offset = next;
         }
-        // children follow their parent in depth-first order: merge bottom-up
+        subtrees.into_par_iter().for_each(|(g, local)| {
+            for i in (g..g + local.len()).rev() {
+                fit(local, g, i, parts, moved);
+            }
+        });
         for i in (0..self.nodes.len()).rev() {
-            if self.nodes[i].leaf {
-                continue;
+            if self.nodes[i].end - self.nodes[i].start > GROUP_SIZE {
+                fit(&mut self.nodes, 0, i, parts, moved);
             }
-            let mut lo = [f64::INFINITY; 3];
-            let mut hi = [f64::NEG_INFINITY; 3];
-            let mut hmax = 0.0f64;
-            let mut c = i + 1;
-            while c < self.nodes[i].next {
-                let child = &self.nodes[c];
-                for d in 0..3 {
-                    lo[d] = lo[d].min(child.lo[d]);
-                    hi[d] = hi[d].max(child.hi[d]);
-                }
-                hmax = hmax.max(child.hmax);
-                c = child.next;
-            }
-            let n = &mut self.nodes[i];
-            n.lo = lo;
-            n.hi = hi;
-            n.hmax = hmax;
         }
     }
+}
+
+/// Fits node i's box (if `moved`) and h_max, a leaf to its particles, an inner node to its
+/// children (already fitted); `nodes` holds the nodes from index `offset` on.
+fn fit(nodes: &mut [Node], offset: usize, i: usize, parts: &Particles, moved: bool) {
+    let n = nodes[i - offset];
+    let (mut lo, mut hi) = (n.lo, n.hi);
+    let mut hmax = 0.0f64;
+    if n.leaf {
+        if moved {
+            lo = [f64::INFINITY; 3];
+            hi = [f64::NEG_INFINITY; 3];
+            for j in n.start..n.end {
+                for d in 0..3 {
+                    lo[d] = lo[d].min(parts.pos[d][j]);
+                    hi[d] = hi[d].max(parts.pos[d][j]);
+                }
+            }
+        }
+        for j in n.start..n.end {
+            hmax = hmax.max(parts.h[j]);
+        }
+    } else {
+        lo = [f64::INFINITY; 3];
+        hi = [f64::NEG_INFINITY; 3];
+        let mut c = i + 1;
+        while c < n.next {
+            let child = &nodes[c - offset];
+            for d in 0..3 {
+                lo[d] = lo[d].min(child.lo[d]);
+                hi[d] = hi[d].max(child.hi[d]);
+            }
+            hmax = hmax.max(child.hmax);
+            c = child.next;
+        }
+    }
+    let n = &mut nodes[i - offset];
+    n.lo = lo;
+    n.hi = hi;
+    n.hmax = hmax;
 }
 
 fn norm(x: [f64; 3]) -> f64 {
@@ -174,12 +194,14 @@ fn norm(x: [f64; 3]) -> f64 {
 }
 
 impl Tree {
-    /// Multipoles of every node at the particles' current positions: exact sums over the
+    /// Sets the multipoles of every node at the particles' current positions: exact sums over the
     /// leaves, then the parallel-axis theorem bottom-up. The size is the smaller of the
     /// children's bound and the distance to the farthest corner of the box. The groups'
     /// subtrees are independent and done in parallel, then the nodes above them.
-    pub fn moments(&self, parts: &Particles) -> Vec<Moments> {
-        let mut out = vec![Moments::default(); self.nodes.len()];
+    pub fn refresh_moments(&mut self, parts: &Particles) {
+        let mut out = std::mem::take(&mut self.moments);
+        // every entry is written below
+        out.resize(self.nodes.len(), Moments::default());
         // each group's subtree is the node range g..next, in order and disjoint: written in
         // place, one slice per task
         let mut subtrees = Vec::with_capacity(self.groups.len());
@@ -193,8 +215,17 @@ impl Tree {
             offset = self.nodes[g].next;
         }
         subtrees.into_par_iter().for_each(|(g, local)| {
-            for i in (g..self.nodes[g].next).rev() {
-                local[i - g] = self.node_moments(i, parts, local, g);
+            let next = self.nodes[g].next;
+            // the subtree's leaves: a run of `leaves`, which is in node order
+            let leaves = &self.leaves[self.leaves.partition_point(|&l| l < g)
+                ..self.leaves.partition_point(|&l| l < next)];
+            for batch in leaves.chunks(Simd::WIDTH) {
+                self.leaf_moments::<Simd>(batch, parts, |l, m| local[l - g] = m);
+            }
+            for i in (g..next).rev() {
+                if !self.nodes[i].leaf {
+                    local[i - g] = self.node_moments(i, local, g);
+                }
             }
         });
         // the nodes above the groups: those of more than GROUP_SIZE particles, as `split`
@@ -202,38 +233,104 @@ impl Tree {
         for i in (0..self.nodes.len()).rev() {
             let n = &self.nodes[i];
             if n.end - n.start > GROUP_SIZE {
-                out[i] = self.node_moments(i, parts, &out, 0);
+                out[i] = self.node_moments(i, &out, 0);
             }
         }
-        out
+        self.moments = out;
     }
 
-    /// The multipoles of node i, from its particles if it is a leaf, else from its
-    /// children's, read from `done[child − offset]`.
-    fn node_moments(
+    /// Every node's multipoles as of the last [`Tree::refresh_moments`].
+    pub fn moments(&self) -> &[Moments] {
+        &self.moments
+    }
+
+    /// The multipoles of the leaves `batch` (at most `L::WIDTH` of them), one leaf a lane,
+    /// handed to `put` with each leaf's index: every lane sums its own leaf's particles in
+    /// order, the centre of mass first, so that each leaf gets the same bits whatever the
+    /// width (a lane whose leaf has run out keeps its sums).
+    fn leaf_moments<L: Lane>(
         &self,
-        i: usize,
+        batch: &[usize],
         parts: &Particles,
-        done: &[Moments],
-        offset: usize,
-    ) -> Moments {
+        mut put: impl FnMut(usize, Moments),
+    ) {
+        const MAX: usize = 8;
+        assert!(L::WIDTH <= MAX && batch.len() <= L::WIDTH);
+        let mut start = [0u32; MAX];
+        let mut len = [0.0f64; MAX];
+        for (k, &l) in batch.iter().enumerate() {
+            let n = &self.nodes[l];
+            start[k] = u32::try_from(n.start).expect("particle indices fit in u32");
+            len[k] = (n.end - n.start) as f64;
+        }
+        for k in batch.len()..MAX {
+            start[k] = start[0];
+        }
+        let longest = batch
+            .iter()
+            .map(|&l| self.nodes[l].end - self.nodes[l].start)
+            .max()
+            .unwrap_or(0);
+        let lens = L::load(&len, 0);
+        // the particles of the j-th place in each leaf, and the lanes that have one
+        let place = |j: usize| -> ([u32; MAX], L::Mask) {
+            let idx =
+                std::array::from_fn(|k| start[k] + if (j as f64) < len[k] { j as u32 } else { 0 });
+            (idx, L::splat(j as f64).lt(lens))
+        };
+        let zero = L::splat(0.0);
+        let (mut mass, mut com) = (zero, [zero; 3]);
+        for j in 0..longest {
+            let (idx, live) = place(j);
+            let m = L::gather(&parts.mass, &idx);
+            mass = L::select(live, mass + m, mass);
+            for (d, c) in com.iter_mut().enumerate() {
+                *c = L::select(live, *c + m * L::gather(&parts.pos[d], &idx), *c);
+            }
+        }
+        let com = com.map(|c| c / mass);
+        let (mut second, mut third, mut size) = ([zero; 6], [zero; 10], zero);
+        for j in 0..longest {
+            let (idx, live) = place(j);
+            let m = L::gather(&parts.mass, &idx);
+            let x: [L; 3] = std::array::from_fn(|d| L::gather(&parts.pos[d], &idx) - com[d]);
+            let (mut with_second, mut with_third) = (second, third);
+            add_point_moments(&mut with_second, &mut with_third, m, x);
+            for (s, w) in second.iter_mut().zip(with_second) {
+                *s = L::select(live, w, *s);
+            }
+            for (t, w) in third.iter_mut().zip(with_third) {
+                *t = L::select(live, w, *t);
+            }
+            let norm = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+            size = L::select(live, size.max(norm), size);
+        }
+        let unpack = |v: L| {
+            let mut out = [0.0; MAX];
+            v.store(&mut out);
+            out
+        };
+        let (mass, com, size) = (unpack(mass), com.map(unpack), unpack(size));
+        let (second, third) = (second.map(unpack), third.map(unpack));
+        for (k, &l) in batch.iter().enumerate() {
+            put(
+                l,
+                Moments {
+                    mass: mass[k],
+                    com: com.map(|c| c[k]),
+                    second: second.map(|s| s[k]),
+                    third: third.map(|t| t[k]),
+                    size: size[k],
+                },
+            );
+        }
+    }
+
+    /// The multipoles of the inner node i from its children's, read from
+    /// `done[child − offset]`.
+    fn node_moments(&self, i: usize, done: &[Moments], offset: usize) -> Moments {
         let node = &self.nodes[i];
         let mut m = Moments::default();
-        if node.leaf {
-            for j in node.start..node.end {
-                m.mass += parts.mass[j];
-                for d in 0..3 {
-                    m.com[d] += parts.mass[j] * parts.pos[d][j];
-                }
-            }
-            m.com = m.com.map(|c| c / m.mass);
-            for j in node.start..node.end {
-                let x = std::array::from_fn(|d| parts.pos[d][j] - m.com[d]);
-                m.add_point(parts.mass[j], x);
-                m.size = m.size.max(norm(x));
-            }
-            return m;
-        }
         let children = || {
             let mut c = i + 1;
             std::iter::from_fn(move || {
@@ -296,4 +393,80 @@ pub fn box_gap2(ca: [f64; 3], ha: [f64; 3], cb: [f64; 3], hb: [f64; 3], domain: 
         }
     }
     g2
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::morton;
+
+    /// A clustered, irregular cloud: leaves of every size from 1 to 8.
+    fn cloud(n: usize) -> Particles {
+        let mut p = Particles::with_capacity(n);
+        let mut seed = 12345u64;
+        let mut rand = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for i in 0..n {
+            let r = rand().powi(3);
+            let x = [r * (rand() - 0.5), r * (rand() - 0.5), r * (rand() - 0.5)];
+            p.push(i as u64, 0.5 + rand(), x, [0.0; 3], 1.0, 0.1);
+        }
+        p
+    }
+
+    fn tree_of(p: &mut Particles) -> Tree {
+        let (keys, order) = morton::sort_order(&p.pos, &p.id, [-0.5; 3], [1.0; 3]);
+        p.permute(&order);
+        Tree::build(&keys, p)
+    }
+
+    #[test]
+    fn leaf_moments_are_the_same_bits_in_simd_batches_as_one_by_one() {
+        let mut p = cloud(3000);
+        let tree = tree_of(&mut p);
+        let sizes: std::collections::BTreeSet<usize> = tree
+            .leaves
+            .iter()
+            .map(|&l| tree.nodes[l].end - tree.nodes[l].start)
+            .collect();
+        assert!(sizes.len() >= 6, "leaf sizes {sizes:?}");
+        let mut scalar = vec![Moments::default(); tree.nodes.len()];
+        for &l in &tree.leaves {
+            tree.leaf_moments::<f64>(&[l], &p, |i, m| scalar[i] = m);
+        }
+        let mut batched = vec![Moments::default(); tree.nodes.len()];
+        for batch in tree.leaves.chunks(Simd::WIDTH) {
+            tree.leaf_moments::<Simd>(batch, &p, |i, m| batched[i] = m);
+        }
+        let bits = |m: &Moments| -> Vec<u64> {
+            [m.mass, m.size]
+                .iter()
+                .chain(&m.com)
+                .chain(&m.second)
+                .chain(&m.third)
+                .map(|x| x.to_bits())
+                .collect()
+        };
+        for &l in &tree.leaves {
+            assert_eq!(bits(&scalar[l]), bits(&batched[l]), "leaf {l}");
+        }
+        // and the sums are the moments: the third about the centre of mass, directly
+        for &l in tree.leaves.iter().step_by(37) {
+            let (n, m) = (&tree.nodes[l], &scalar[l]);
+            let mut third = [0.0; 10];
+            for j in n.start..n.end {
+                let x: [f64; 3] = std::array::from_fn(|d| p.pos[d][j] - m.com[d]);
+                for (t, &(a, b, c)) in third.iter_mut().zip(&lodestar_kernels::gravity::TRIPLES) {
+                    *t += p.mass[j] * x[a] * x[b] * x[c];
+                }
+            }
+            for (t, r) in m.third.iter().zip(third) {
+                assert!((t - r).abs() <= 1e-15 * (1.0 + r.abs()), "{t} vs {r}");
+            }
+        }
+    }
 }

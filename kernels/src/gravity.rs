@@ -179,6 +179,19 @@ pub struct Moments {
     pub size: f64,
 }
 
+/// Adds m δ_i δ_j and m δ_i δ_j δ_k of a point at offset δ to raw second and third
+/// moments ([`Moments`] layout), lane by lane: one point, or one point of each of a batch
+/// of nodes.
+#[inline(always)]
+pub fn add_point_moments<L: Lane>(second: &mut [L; 6], third: &mut [L; 10], m: L, delta: [L; 3]) {
+    for (s, &(i, j)) in second.iter_mut().zip(PAIRS.iter()) {
+        *s += m * delta[i] * delta[j];
+    }
+    for (t, &(i, j, k)) in third.iter_mut().zip(TRIPLES.iter()) {
+        *t += m * delta[i] * delta[j] * delta[k];
+    }
+}
+
 /// Index pairs of [`Moments::second`] and triples of [`Moments::third`].
 pub const PAIRS: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
 pub const TRIPLES: [(usize, usize, usize); 10] = [
@@ -217,12 +230,7 @@ impl Moments {
     /// Adds a point of mass m at offset δ from this centre of mass: [`Self::add_shifted`]
     /// without moments of its own, to the same bits.
     pub fn add_point(&mut self, m: f64, delta: [f64; 3]) {
-        for (s, &(i, j)) in self.second.iter_mut().zip(PAIRS.iter()) {
-            *s += m * delta[i] * delta[j];
-        }
-        for (t, &(i, j, k)) in self.third.iter_mut().zip(TRIPLES.iter()) {
-            *t += m * delta[i] * delta[j] * delta[k];
-        }
+        add_point_moments(&mut self.second, &mut self.third, m, delta);
     }
 
     /// The traceless quadrupole Q_ij = 3 S_ij − tr(S) δ_ij.

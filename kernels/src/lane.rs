@@ -49,6 +49,8 @@ pub trait Lane:
     /// front of `out` (`out.len() >= WIDTH`; the slots after them are overwritten too), and
     /// returns how many: stream compaction of the lanes a mask keeps.
     fn compact(bits: u32, base: u32, out: &mut [u32]) -> usize;
+    /// Writes the lanes to `out[..WIDTH]`.
+    fn store(self, out: &mut [f64]);
 }
 
 impl Lane for f64 {
@@ -124,6 +126,10 @@ impl Lane for f64 {
         out[0] = base;
         (bits & 1) as usize
     }
+    #[inline(always)]
+    fn store(self, out: &mut [f64]) {
+        out[0] = self;
+    }
 }
 
 /// `Lane` for a `wide` vector of `$width` f64: one implementation for both batch widths.
@@ -197,6 +203,10 @@ macro_rules! simd_lane {
                     (&mut out[..$width]).try_into().expect("one batch of slots");
                 $compact(bits as u8, base, out);
                 bits.count_ones() as usize
+            }
+            #[inline(always)]
+            fn store(self, out: &mut [f64]) {
+                out[..$width].copy_from_slice(&self.to_array());
             }
         }
     };

@@ -43,13 +43,13 @@ pub fn tree_gravity(
     theta: f64,
     boundary: GravityBoundary,
 ) -> (Vec<[f64; 3]>, Vec<f64>) {
-    let tree = sim.tree().clone();
+    let mut tree = sim.tree().clone();
     let prm = GravityParams { theta, boundary };
     let p = &mut sim.parts;
     for d in 0..3 {
         p.acc[d].fill(0.0);
     }
-    compute_gravity::<Simd>(p, &tree, &sim.params.domain, &prm, Active::All);
+    compute_gravity::<Simd>(p, &mut tree, &sim.params.domain, &prm, Active::All);
     let acc = (0..p.len())
         .map(|i| [p.acc[0][i], p.acc[1][i], p.acc[2][i]])
         .collect();
