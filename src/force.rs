@@ -60,13 +60,17 @@ fn thermo(parts: &Particles, prm: &RunParams, needed: Option<&[usize]>) -> Therm
     let mut columns: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0.0; n]);
     match needed {
         None => {
-            let rows: Vec<[f64; 6]> = (0..n).into_par_iter().map(values).collect();
-            for (k, column) in columns.iter_mut().enumerate() {
-                column
-                    .par_iter_mut()
-                    .zip(&rows)
-                    .for_each(|(c, r)| *c = r[k]);
-            }
+            let [p, c, psi, rho_inv, omega_inv, h_inv] = &mut columns;
+            p.par_iter_mut()
+                .zip(c.par_iter_mut())
+                .zip(psi.par_iter_mut())
+                .zip(rho_inv.par_iter_mut())
+                .zip(omega_inv.par_iter_mut())
+                .zip(h_inv.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (((((p, c), psi), rho_inv), omega_inv), h_inv))| {
+                    [*p, *c, *psi, *rho_inv, *omega_inv, *h_inv] = values(i);
+                });
         }
         Some(list) => {
             let rows: Vec<[f64; 6]> = list.par_iter().map(|&i| values(i)).collect();
