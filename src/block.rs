@@ -20,7 +20,7 @@ use crate::integrator::{
 };
 use crate::neighbours::{find, CandidateList, Candidates, Reach, Reached, Search};
 use crate::params::{Domain, RunParams};
-use crate::particles::{permute_by, retain_by, Active, Particles};
+use crate::particles::{Active, Particles, Removal, Reorder};
 use crate::simulation::{evaluate, stall_hint, Simulation};
 use crate::sinks::{accrete, try_create};
 use crate::tree::Tree;
@@ -179,12 +179,13 @@ impl GasSteps {
     }
 
     fn permute(&mut self, order: &[usize]) {
-        permute_by(&mut self.id, order);
-        permute_by(&mut self.phase, order);
-        permute_by(&mut self.woken, order);
-        for a in self.arrays_mut() {
-            permute_by(a, order);
-        }
+        let reorder = Reorder::new(order);
+        reorder.apply(&mut self.id);
+        reorder.apply(&mut self.phase);
+        reorder.apply(&mut self.woken);
+        self.arrays_mut()
+            .into_par_iter()
+            .for_each(|a| reorder.apply(a));
     }
 
     /// Drops the entries of particles no longer in `p` (accreted), whose order is kept, and
@@ -205,12 +206,13 @@ impl GasSteps {
                 kept
             })
             .collect();
-        retain_by(&mut self.id, &keep);
-        retain_by(&mut self.phase, &keep);
-        retain_by(&mut self.woken, &keep);
-        for a in self.arrays_mut() {
-            retain_by(a, &keep);
-        }
+        let removal = Removal::new(&keep);
+        removal.apply(&mut self.id);
+        removal.apply(&mut self.phase);
+        removal.apply(&mut self.woken);
+        self.arrays_mut()
+            .into_par_iter()
+            .for_each(|a| removal.apply(a));
         Some(keep)
     }
 
@@ -534,7 +536,7 @@ impl Simulation {
                 self.accretions.extend(events);
                 // the creation test below reads the flags of the particles left
                 if let Some(keep) = gas.follow_removals(&self.parts) {
-                    retain_by(&mut ends, &keep);
+                    Removal::new(&keep).apply(&mut ends);
                     removed = true;
                 }
             }

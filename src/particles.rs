@@ -2,6 +2,7 @@
 //! stable ids. Every per-particle array is listed once, in [`Particles::arrays_mut`], so
 //! reordering (Morton sort) and I/O cannot miss one.
 
+use rayon::prelude::*;
 use std::ops::Range;
 
 /// Gas particle type (Phantom's igas = 1).
@@ -182,20 +183,22 @@ impl Particles {
 
     /// Keeps the particles with `keep[i]` (in order) and drops the rest (accretion).
     pub fn retain(&mut self, keep: &[bool]) {
-        retain_by(&mut self.id, keep);
-        retain_by(&mut self.itype, keep);
-        for a in self.arrays_mut() {
-            retain_by(a, keep);
-        }
+        let removal = Removal::new(keep);
+        removal.apply(&mut self.id);
+        removal.apply(&mut self.itype);
+        self.arrays_mut()
+            .into_par_iter()
+            .for_each(|a| removal.apply(a));
     }
 
     /// Reorders every array so that new index i holds old index `order[i]`.
     pub fn permute(&mut self, order: &[usize]) {
-        permute_by(&mut self.id, order);
-        permute_by(&mut self.itype, order);
-        for a in self.arrays_mut() {
-            permute_by(a, order);
-        }
+        let reorder = Reorder::new(order);
+        reorder.apply(&mut self.id);
+        reorder.apply(&mut self.itype);
+        self.arrays_mut()
+            .into_par_iter()
+            .for_each(|a| reorder.apply(a));
     }
 
     /// Bytes of particle state per particle.
@@ -204,15 +207,58 @@ impl Particles {
     }
 }
 
-/// Keeps the entries with `keep[i]`, in order (one flag per entry).
-pub(crate) fn retain_by<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
-    let mut k = keep.iter();
-    v.retain(|_| *k.next().expect("one flag per entry"));
+/// Dropping the entries without `keep[i]` from arrays of one entry per flag, the others kept
+/// in order. Accretion drops a few particles of many: each array moves only what lies
+/// after the first of them, a run at a time.
+pub(crate) struct Removal {
+    /// the dropped indices, in order
+    dropped: Vec<usize>,
 }
 
-/// Reorders `v` so that new index i holds old index `order[i]`.
-pub(crate) fn permute_by<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-    *v = order.iter().map(|&i| v[i]).collect();
+impl Removal {
+    pub(crate) fn new(keep: &[bool]) -> Self {
+        Removal {
+            dropped: (0..keep.len()).filter(|&i| !keep[i]).collect(),
+        }
+    }
+
+    pub(crate) fn apply<T: Copy>(&self, v: &mut Vec<T>) {
+        let Some(&first) = self.dropped.first() else {
+            return;
+        };
+        let mut write = first;
+        for (k, &d) in self.dropped.iter().enumerate() {
+            let run_end = self.dropped.get(k + 1).copied().unwrap_or(v.len());
+            v.copy_within(d + 1..run_end, write);
+            write += run_end - d - 1;
+        }
+        v.truncate(write);
+    }
+}
+
+/// A reordering of arrays (new index i holds old index `order[i]`). A re-sort of particles
+/// that have drifted a little leaves most of them where they were: each array is touched
+/// only where an entry moves.
+pub(crate) struct Reorder<'a> {
+    order: &'a [usize],
+    /// the indices whose entry changes
+    moved: Vec<usize>,
+}
+
+impl<'a> Reorder<'a> {
+    pub(crate) fn new(order: &'a [usize]) -> Self {
+        Reorder {
+            order,
+            moved: (0..order.len()).filter(|&i| order[i] != i).collect(),
+        }
+    }
+
+    pub(crate) fn apply<T: Copy>(&self, v: &mut [T]) {
+        let values: Vec<T> = self.moved.iter().map(|&i| v[self.order[i]]).collect();
+        for (&i, x) in self.moved.iter().zip(values) {
+            v[i] = x;
+        }
+    }
 }
 
 /// Which particles an evaluation gives new derivatives (spec §11): all of them (global
@@ -247,5 +293,41 @@ impl Active<'_> {
             Active::All => n,
             Active::Only(flags) => flags[..n].iter().filter(|&&a| a).count(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn removal_keeps_the_others_in_order() {
+        let v: Vec<u32> = (0..50).collect();
+        for dropped in [
+            vec![],
+            vec![0],
+            vec![49],
+            vec![3, 4, 5, 17, 40, 49],
+            vec![0, 1, 2],
+        ] {
+            let keep: Vec<bool> = (0..50).map(|i| !dropped.contains(&i)).collect();
+            let mut w = v.clone();
+            Removal::new(&keep).apply(&mut w);
+            let expected: Vec<u32> = v.iter().copied().filter(|&x| keep[x as usize]).collect();
+            assert_eq!(w, expected, "dropping {dropped:?}");
+        }
+    }
+
+    #[test]
+    fn reorder_is_the_gather_by_order() {
+        let v: Vec<u32> = (100..140).collect();
+        let mut order: Vec<usize> = (0..40).collect();
+        order.swap(3, 30);
+        order[10..14].rotate_left(1);
+        order.reverse();
+        let mut w = v.clone();
+        Reorder::new(&order).apply(&mut w);
+        let expected: Vec<u32> = order.iter().map(|&i| v[i]).collect();
+        assert_eq!(w, expected);
     }
 }
