@@ -20,7 +20,7 @@ use crate::integrator::{
 };
 use crate::neighbours::{find, CandidateList, Candidates, Reach, Reached, Search};
 use crate::params::{Domain, RunParams};
-use crate::particles::{Active, Particles, Removal, Reorder};
+use crate::particles::{Active, Particles, Rearrangement, Removal, Reorder};
 use crate::simulation::{evaluate, stall_hint, Simulation};
 use crate::sinks::{accrete, try_create};
 use crate::tree::Tree;
@@ -179,13 +179,14 @@ impl GasSteps {
     }
 
     fn permute(&mut self, order: &[usize]) {
-        let reorder = Reorder::new(order);
-        reorder.apply(&mut self.id);
-        reorder.apply(&mut self.phase);
-        reorder.apply(&mut self.woken);
-        self.arrays_mut()
-            .into_par_iter()
-            .for_each(|a| reorder.apply(a));
+        self.rearrange(&Reorder::new(order));
+    }
+
+    fn rearrange(&mut self, r: &impl Rearrangement) {
+        r.apply(&mut self.id);
+        r.apply(&mut self.phase);
+        r.apply(&mut self.woken);
+        self.arrays_mut().into_par_iter().for_each(|a| r.apply(a));
     }
 
     /// Drops the entries of particles no longer in `p` (accreted), whose order is kept, and
@@ -206,13 +207,7 @@ impl GasSteps {
                 kept
             })
             .collect();
-        let removal = Removal::new(&keep);
-        removal.apply(&mut self.id);
-        removal.apply(&mut self.phase);
-        removal.apply(&mut self.woken);
-        self.arrays_mut()
-            .into_par_iter()
-            .for_each(|a| removal.apply(a));
+        self.rearrange(&Removal::new(&keep));
         Some(keep)
     }
 

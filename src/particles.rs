@@ -183,28 +183,29 @@ impl Particles {
 
     /// Keeps the particles with `keep[i]` (in order) and drops the rest (accretion).
     pub fn retain(&mut self, keep: &[bool]) {
-        let removal = Removal::new(keep);
-        removal.apply(&mut self.id);
-        removal.apply(&mut self.itype);
-        self.arrays_mut()
-            .into_par_iter()
-            .for_each(|a| removal.apply(a));
+        self.rearrange(&Removal::new(keep));
     }
 
     /// Reorders every array so that new index i holds old index `order[i]`.
     pub fn permute(&mut self, order: &[usize]) {
-        let reorder = Reorder::new(order);
-        reorder.apply(&mut self.id);
-        reorder.apply(&mut self.itype);
-        self.arrays_mut()
-            .into_par_iter()
-            .for_each(|a| reorder.apply(a));
+        self.rearrange(&Reorder::new(order));
+    }
+
+    fn rearrange(&mut self, r: &impl Rearrangement) {
+        r.apply(&mut self.id);
+        r.apply(&mut self.itype);
+        self.arrays_mut().into_par_iter().for_each(|a| r.apply(a));
     }
 
     /// Bytes of particle state per particle.
     pub fn bytes_per_particle(&mut self) -> usize {
         8 + 1 + 8 * self.arrays_mut().len()
     }
+}
+
+/// A change of the particle set applied alike to each of its arrays.
+pub(crate) trait Rearrangement: Sync {
+    fn apply<T: Copy>(&self, v: &mut Vec<T>);
 }
 
 /// Dropping the entries without `keep[i]` from arrays of one entry per flag, the others kept
@@ -221,8 +222,10 @@ impl Removal {
             dropped: (0..keep.len()).filter(|&i| !keep[i]).collect(),
         }
     }
+}
 
-    pub(crate) fn apply<T: Copy>(&self, v: &mut Vec<T>) {
+impl Rearrangement for Removal {
+    fn apply<T: Copy>(&self, v: &mut Vec<T>) {
         let Some(&first) = self.dropped.first() else {
             return;
         };
@@ -252,8 +255,10 @@ impl<'a> Reorder<'a> {
             moved: (0..order.len()).filter(|&i| order[i] != i).collect(),
         }
     }
+}
 
-    pub(crate) fn apply<T: Copy>(&self, v: &mut [T]) {
+impl Rearrangement for Reorder<'_> {
+    fn apply<T: Copy>(&self, v: &mut Vec<T>) {
         let values: Vec<T> = self.moved.iter().map(|&i| v[self.order[i]]).collect();
         for (&i, x) in self.moved.iter().zip(values) {
             v[i] = x;
