@@ -91,13 +91,18 @@ impl Phase {
     /// w2 k2)) and the half step; at the end this is the RKF1(2) update, at the midpoint
     /// the predictor.
     fn weights(&self, tick: u64, unit: f64) -> (f64, f64, f64, f64) {
-        let tau = (tick - self.start) as f64 * unit;
+        let tau = self.elapsed(tick, unit);
         let half = (ticks(self.bin) / 2) as f64 * unit;
         if self.has_k2 {
             (tau, F21, F22, half)
         } else {
             (tau, 1.0, 0.0, half)
         }
+    }
+
+    /// Time τ since the start of the step at `tick`.
+    fn elapsed(&self, tick: u64, unit: f64) -> f64 {
+        (tick - self.start) as f64 * unit
     }
 }
 
@@ -216,12 +221,12 @@ impl GasSteps {
     /// v, for a tick of the sinks alone (their pull and their accretion read nothing else,
     /// and every prediction starts afresh from the step's start values). This touches every
     /// particle on every tick and is bound by memory traffic, so it works in chunks whose
-    /// weights stay in cache while each array of the chunk is predicted.
+    /// times τ stay in cache while each array of the chunk is predicted.
     fn predict(&self, p: &mut Particles, prm: &RunParams, tick: u64, unit: f64, full: bool) {
         let tau = |start: usize, len: usize| -> Vec<f64> {
             self.phase[start..start + len]
                 .iter()
-                .map(|ph| (tick - ph.start) as f64 * unit)
+                .map(|ph| ph.elapsed(tick, unit))
                 .collect()
         };
         let hfact = prm.density.hfact;
