@@ -148,8 +148,8 @@ pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-/// a · b.
-pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+/// a · b (one vector, or a batch of lanes).
+pub fn dot<L: Lane>(a: [L; 3], b: [L; 3]) -> L {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
@@ -414,8 +414,7 @@ fn inside_sinks(p: &Particles, sep: Separation) -> Vec<(usize, usize)> {
                 let x: [Simd; 3] = std::array::from_fn(|k| Simd::load(&p.pos[k], i));
                 let near = screen.iter().any(|(xs, r2_acc)| {
                     let d = sep.lanes(x, *xs);
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    Simd::bitmask(r2.lt(*r2_acc)) != 0
+                    Simd::bitmask(dot(d, d).lt(*r2_acc)) != 0
                 });
                 if near {
                     decide(i, i + Simd::WIDTH, &mut hits);

@@ -118,35 +118,48 @@ impl Tree {
         self.refit(parts, false);
     }
 
+    /// Each group's subtree as its node range g..next: in order and disjoint.
+    fn group_spans(&self) -> Vec<(usize, usize)> {
+        self.groups
+            .iter()
+            .map(|&g| (g, self.nodes[g].next))
+            .collect()
+    }
+
     /// Boxes (if `moved`) and h_max bottom-up: each group's subtree in parallel, then the
     /// nodes above the groups.
     fn refit(&mut self, parts: &Particles, moved: bool) {
-        let spans: Vec<(usize, usize)> = self
-            .groups
-            .iter()
-            .map(|&g| (g, self.nodes[g].next))
-            .collect();
-        let mut subtrees = Vec::with_capacity(spans.len());
-        let mut rest = &mut self.nodes[..];
-        let mut offset = 0;
-        for &(g, next) in &spans {
-            let (_, tail) = rest.split_at_mut(g - offset);
-            let (subtree, tail) = tail.split_at_mut(next - g);
-            subtrees.push((g, subtree));
-            rest = tail;
-            offset = next;
-        }
-        subtrees.into_par_iter().for_each(|(g, local)| {
-            for i in (g..g + local.len()).rev() {
-                fit(local, g, i, parts, moved);
-            }
-        });
+        let spans = self.group_spans();
+        subtrees(&spans, &mut self.nodes)
+            .into_par_iter()
+            .for_each(|(g, local)| {
+                for i in (g..g + local.len()).rev() {
+                    fit(local, g, i, parts, moved);
+                }
+            });
         for i in (0..self.nodes.len()).rev() {
             if self.nodes[i].end - self.nodes[i].start > GROUP_SIZE {
                 fit(&mut self.nodes, 0, i, parts, moved);
             }
         }
     }
+}
+
+/// Cuts `all`, one entry per node, into the subtrees of `spans` (from
+/// [`Tree::group_spans`]), each with the index of its first node: one slice per task, written
+/// in place.
+fn subtrees<'a, T>(spans: &[(usize, usize)], all: &'a mut [T]) -> Vec<(usize, &'a mut [T])> {
+    let mut out = Vec::with_capacity(spans.len());
+    let mut rest = all;
+    let mut offset = 0;
+    for &(g, next) in spans {
+        let (_, tail) = rest.split_at_mut(g - offset);
+        let (subtree, tail) = tail.split_at_mut(next - g);
+        out.push((g, subtree));
+        rest = tail;
+        offset = next;
+    }
+    out
 }
 
 /// Fits node i's box (if `moved`) and h_max, a leaf to its particles, an inner node to its
@@ -189,7 +202,7 @@ fn fit(nodes: &mut [Node], offset: usize, i: usize, parts: &Particles, moved: bo
     n.hmax = hmax;
 }
 
-fn norm(x: [f64; 3]) -> f64 {
+fn norm<L: Lane>(x: [L; 3]) -> L {
     (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
 }
 
@@ -202,32 +215,22 @@ impl Tree {
         let mut out = std::mem::take(&mut self.moments);
         // every entry is written below
         out.resize(self.nodes.len(), Moments::default());
-        // each group's subtree is the node range g..next, in order and disjoint: written in
-        // place, one slice per task
-        let mut subtrees = Vec::with_capacity(self.groups.len());
-        let mut rest = &mut out[..];
-        let mut offset = 0;
-        for &g in &self.groups {
-            let (_, tail) = rest.split_at_mut(g - offset);
-            let (subtree, tail) = tail.split_at_mut(self.nodes[g].next - g);
-            subtrees.push((g, subtree));
-            rest = tail;
-            offset = self.nodes[g].next;
-        }
-        subtrees.into_par_iter().for_each(|(g, local)| {
-            let next = self.nodes[g].next;
-            // the subtree's leaves: a run of `leaves`, which is in node order
-            let leaves = &self.leaves[self.leaves.partition_point(|&l| l < g)
-                ..self.leaves.partition_point(|&l| l < next)];
-            for batch in leaves.chunks(Simd::WIDTH) {
-                self.leaf_moments::<Simd>(batch, parts, |l, m| local[l - g] = m);
-            }
-            for i in (g..next).rev() {
-                if !self.nodes[i].leaf {
-                    local[i - g] = self.node_moments(i, local, g);
+        subtrees(&self.group_spans(), &mut out)
+            .into_par_iter()
+            .for_each(|(g, local)| {
+                let next = self.nodes[g].next;
+                // the subtree's leaves: a run of `leaves`, which is in node order
+                let leaves = &self.leaves[self.leaves.partition_point(|&l| l < g)
+                    ..self.leaves.partition_point(|&l| l < next)];
+                for batch in leaves.chunks(Simd::WIDTH) {
+                    self.leaf_moments::<Simd>(batch, parts, |l, m| local[l - g] = m);
                 }
-            }
-        });
+                for i in (g..next).rev() {
+                    if !self.nodes[i].leaf {
+                        local[i - g] = self.node_moments(i, local, g);
+                    }
+                }
+            });
         // the nodes above the groups: those of more than GROUP_SIZE particles, as `split`
         // defines the groups
         for i in (0..self.nodes.len()).rev() {
@@ -302,8 +305,7 @@ impl Tree {
             for (t, w) in third.iter_mut().zip(with_third) {
                 *t = L::select(live, w, *t);
             }
-            let norm = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
-            size = L::select(live, size.max(norm), size);
+            size = L::select(live, size.max(norm(x)), size);
         }
         let unpack = |v: L| {
             let mut out = [0.0; MAX];
