@@ -513,13 +513,17 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
             let path = snapshot_path(dir, index);
             snapshot::write(&path, &sim.parts, &sim.state, &sim.params)?;
             if verbose {
+                // the work since this invocation began, so that a resumed run's throughput
+                // can be read off its own output
+                let seconds = wall.elapsed().as_secs_f64();
+                let updates = sim.counters.particle_updates;
                 println!(
-                    "t = {:.6e}  step {:6}  dt = {:.3e}  -> {}  ({:.1} s)",
+                    "t = {:.6e}  step {:6}  dt = {:.3e}  -> {}  ({seconds:.1} s, {updates} particle-updates, {:.3e}/s)",
                     sim.state.time,
                     sim.state.step,
                     dt,
                     path.display(),
-                    wall.elapsed().as_secs_f64()
+                    updates as f64 / seconds.max(1e-9),
                 );
             }
             written.push(path);
