@@ -137,10 +137,8 @@ impl Tree {
                     fit(local, g, i, parts, moved);
                 }
             });
-        for i in (0..self.nodes.len()).rev() {
-            if self.nodes[i].end - self.nodes[i].start > GROUP_SIZE {
-                fit(&mut self.nodes, 0, i, parts, moved);
-            }
+        for i in above_groups(&spans, self.nodes.len()) {
+            fit(&mut self.nodes, 0, i, parts, moved);
         }
     }
 }
@@ -159,6 +157,20 @@ fn subtrees<'a, T>(spans: &[(usize, usize)], all: &'a mut [T]) -> Vec<(usize, &'
         rest = tail;
         offset = next;
     }
+    out
+}
+
+/// The nodes outside every subtree of `spans` (from [`Tree::group_spans`]), last first so
+/// that children come before their parents: the nodes above the groups, those of more than
+/// GROUP_SIZE particles, found from the spans without visiting the nodes inside them.
+fn above_groups(spans: &[(usize, usize)], n_nodes: usize) -> Vec<usize> {
+    let mut out = Vec::new();
+    let mut end = n_nodes;
+    for &(g, next) in spans.iter().rev() {
+        out.extend((next..end).rev());
+        end = g;
+    }
+    out.extend((0..end).rev());
     out
 }
 
@@ -215,7 +227,8 @@ impl Tree {
         let mut out = std::mem::take(&mut self.moments);
         // every entry is written below
         out.resize(self.nodes.len(), Moments::default());
-        subtrees(&self.group_spans(), &mut out)
+        let spans = self.group_spans();
+        subtrees(&spans, &mut out)
             .into_par_iter()
             .for_each(|(g, local)| {
                 let next = self.nodes[g].next;
@@ -231,13 +244,8 @@ impl Tree {
                     }
                 }
             });
-        // the nodes above the groups: those of more than GROUP_SIZE particles, as `split`
-        // defines the groups
-        for i in (0..self.nodes.len()).rev() {
-            let n = &self.nodes[i];
-            if n.end - n.start > GROUP_SIZE {
-                out[i] = self.node_moments(i, &out, 0);
-            }
+        for i in above_groups(&spans, self.nodes.len()) {
+            out[i] = self.node_moments(i, &out, 0);
         }
         self.moments = out;
     }
@@ -424,6 +432,25 @@ mod tests {
         let (keys, order) = morton::sort_order(&p.pos, &p.id, [-0.5; 3], [1.0; 3]);
         p.permute(&order);
         Tree::build(&keys, p)
+    }
+
+    /// The nodes above the groups, found from the spans, are those of more than GROUP_SIZE
+    /// particles, last first.
+    #[test]
+    fn above_groups_are_the_nodes_of_more_than_a_group() {
+        for n in [1, GROUP_SIZE, 3000] {
+            let mut p = cloud(n);
+            let tree = tree_of(&mut p);
+            let by_size: Vec<usize> = (0..tree.nodes.len())
+                .rev()
+                .filter(|&i| tree.nodes[i].end - tree.nodes[i].start > GROUP_SIZE)
+                .collect();
+            assert_eq!(
+                above_groups(&tree.group_spans(), tree.nodes.len()),
+                by_size,
+                "n = {n}"
+            );
+        }
     }
 
     #[test]
