@@ -35,7 +35,14 @@ fn net_force(sim: &Simulation) -> ([f64; 3], f64) {
     (total, scale)
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() {
+    if let Err(e) = run() {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
+}
+
+fn run() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let path = PathBuf::from(
         args.next()
@@ -92,7 +99,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // the two evaluations sorted the particles alike (same positions); match them by id
     let (id1, acc1, pos, mass) = &accelerations[0];
     let (id0, acc0, _, _) = &accelerations[1];
-    assert_eq!(id1, id0, "both evaluations order the particles alike");
+    if id1 != id0 {
+        return Err("the evaluations ordered the particles differently".into());
+    }
     let au = AU_CM / snap.units.udist;
     println!("the Børve term's net force on the gas within r of the sink:");
     for r_au in [2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 1e9] {
