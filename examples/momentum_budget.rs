@@ -9,11 +9,13 @@
 //!
 //! Prints Σ m a (gas and sinks) for each, in code units (mass × velocity / time), beside
 //! Σ m |a| for scale, and where the Børve term's net force comes from: its sum over the gas
-//! within spheres of growing radius about the most massive sink.
+//! within spheres of growing radius about the most massive sink (nearest periodic image).
 
 use std::path::PathBuf;
 
+use lodestar::analysis::outflow;
 use lodestar::simulation::Simulation;
+use lodestar::sinks::{dot, Separation};
 use lodestar::snapshot;
 use lodestar::units::AU_CM;
 
@@ -71,7 +73,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         ("chi = 0", Some(0.0), true),
         ("chi = 0, no self-gravity", Some(0.0), false),
     ];
-    let mut accelerations = Vec::new();
+    let mut evaluated = Vec::new();
     for (label, chi, gravity) in cases {
         let mut params = snap.params.clone();
         if let (Some(chi), Some(m)) = (chi, params.mhd.as_mut()) {
@@ -87,39 +89,40 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             "{label:>26}: sum m a = ({:+.4e}, {:+.4e}, {:+.4e})   sum m|a| = {:.4e}",
             f[0], f[1], f[2], scale
         );
-        let order = sim.parts.id.clone();
-        let p = &sim.parts;
-        accelerations.push((order, p.acc.clone(), p.pos.clone(), p.mass.clone()));
+        evaluated.push(sim.parts);
     }
-    let s = &snap.parts.sinks;
-    let Some(k) = (0..s.len()).max_by(|&a, &b| s.mass[a].total_cmp(&s.mass[b])) else {
-        return Ok(());
-    };
-    let centre = [s.pos[0][k], s.pos[1][k], s.pos[2][k]];
-    // the two evaluations sorted the particles alike (same positions); match them by id
-    let (id1, acc1, pos, mass) = &accelerations[0];
-    let (id0, acc0, _, _) = &accelerations[1];
-    if id1 != id0 {
+    // the Børve term's share: the first evaluation less the second, which sorted the
+    // particles alike (the same positions)
+    let (as_run, without) = (&evaluated[0], &evaluated[1]);
+    if as_run.id != without.id {
         return Err("the evaluations ordered the particles differently".into());
     }
+    let (centre, _) = outflow::centre(&snap.parts);
+    let sep = Separation::hydro(&snap.params.domain);
+    let r2: Vec<f64> = (0..as_run.len())
+        .map(|i| {
+            let d = sep.of([0, 1, 2].map(|k| as_run.pos[k][i]), centre);
+            dot(d, d)
+        })
+        .collect();
     let au = AU_CM / snap.units.udist;
-    println!("the Børve term's net force on the gas within r of the sink:");
+    println!("the Børve term's net force on the gas within r of the centre (the most massive sink, or the densest gas):");
     for r_au in [2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 1e9] {
-        let r2 = (r_au * au) * (r_au * au);
-        let mut f = [0.0; 3];
-        let mut n = 0;
-        for i in 0..id1.len() {
-            let dx: Vec<f64> = (0..3).map(|d| pos[d][i] - centre[d]).collect();
-            if dx.iter().map(|x| x * x).sum::<f64>() < r2 {
-                n += 1;
-                for d in 0..3 {
-                    f[d] += mass[i] * (acc1[d][i] - acc0[d][i]);
-                }
-            }
-        }
+        let inside: Vec<usize> = (0..r2.len())
+            .filter(|&i| r2[i] < (r_au * au) * (r_au * au))
+            .collect();
+        let f = [0, 1, 2].map(|d| {
+            inside
+                .iter()
+                .map(|&i| as_run.mass[i] * (as_run.acc[d][i] - without.acc[d][i]))
+                .sum::<f64>()
+        });
         println!(
-            "  r < {r_au:>9.0} au: {n:>7} particles, ({:+.4e}, {:+.4e}, {:+.4e})",
-            f[0], f[1], f[2]
+            "  r < {r_au:>9.0} au: {:>7} particles, ({:+.4e}, {:+.4e}, {:+.4e})",
+            inside.len(),
+            f[0],
+            f[1],
+            f[2]
         );
     }
     Ok(())

@@ -10,6 +10,8 @@ among them, and prints the median, 99th percentile and maximum of that ratio in 
     python3 scripts/neighbour_h_ratio.py RUN/snap_00204.h5 [more snapshots]
 
 Needs h5py and numpy; the brute-force search is fine for the few thousand particles there.
+Distances are plain, not to the nearest periodic image: the collapse's sink sits far from
+the box's edges.
 """
 import sys
 

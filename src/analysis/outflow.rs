@@ -84,7 +84,7 @@ fn principal_axis(t: [[f64; 3]; 3]) -> ([f64; 3], [f64; 3]) {
 }
 
 /// The centre of the analysis: the most massive sink, or the densest gas particle.
-fn centre(p: &Particles) -> ([f64; 3], [f64; 3]) {
+pub fn centre(p: &Particles) -> ([f64; 3], [f64; 3]) {
     let s = &p.sinks;
     if let Some(k) = (0..s.len()).max_by(|&a, &b| s.mass[a].total_cmp(&s.mass[b])) {
         return (s.position(k), [s.vel[0][k], s.vel[1][k], s.vel[2][k]]);
