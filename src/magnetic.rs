@@ -3,7 +3,8 @@
 //! (spec §2, h_a only): the difference-form ∇·B (which the cleaning uses, spec §7), ∇×B
 //! (the current density) and the Tricco & Price (2013) resistivity switch α_B.
 
-use crate::params::{MhdParams, PsiForm};
+use crate::eos::pressure_sound_speed;
+use crate::params::{EosParams, MhdParams, PsiForm};
 use crate::particles::Particles;
 use rayon::prelude::*;
 
@@ -33,6 +34,32 @@ pub fn psi_of(p: &Particles, i: usize, c_sound: f64, mhd: &MhdParams) -> f64 {
         cleaning_speed(c_sound, p.b2(i), p.rho[i], mhd),
         mhd,
     )
+}
+
+/// Re-expresses every particle's evolved cleaning variable under `new` parameters (a run
+/// resumed with another `mhd.psi_form`, `mhd.f_clean` or equation of state), so that ψ
+/// itself carries over unchanged: ψ/c_h evolved under one c_h is a different ψ under
+/// another. Reads B and ρ as they stand (a snapshot's).
+pub fn carry_psi_over(
+    p: &mut Particles,
+    old: (&EosParams, &MhdParams),
+    new: (&EosParams, &MhdParams),
+) {
+    for i in 0..p.len() {
+        let c_sound = |eos: &EosParams| pressure_sound_speed(eos, p.rho[i], p.u[i]).1;
+        let psi = psi_of(p, i, c_sound(old.0), old.1);
+        p.psi[i] = match new.1.psi_form {
+            PsiForm::Psi => psi,
+            PsiForm::OverCh => {
+                let c_h = cleaning_speed(c_sound(new.0), p.b2(i), p.rho[i], new.1);
+                if c_h > 0.0 {
+                    psi / c_h
+                } else {
+                    0.0
+                }
+            }
+        };
+    }
 }
 
 /// Sets B = ρ (B/ρ) of every particle from the evolved B/ρ at the converged densities,

@@ -303,6 +303,32 @@ impl RunParams {
         toml::to_string_pretty(self).expect("RunParams serialises")
     }
 
+    /// The keys (`section.key`, or a whole `section` present in one only) whose values
+    /// differ from `other`'s, leaving out the end time and the output intervals: the
+    /// parameters on which a state's derivatives depend.
+    pub fn physics_differences(&self, other: &RunParams) -> Vec<String> {
+        const OUTPUT_ONLY: [&str; 3] = ["run.t_end", "run.dt_out", "run.dt_log"];
+        let table = |p: &RunParams| toml::Table::try_from(p).expect("RunParams serialises");
+        let (a, b) = (table(self), table(other));
+        let mut keys = Vec::new();
+        for section in a.keys().chain(b.keys().filter(|k| !a.contains_key(*k))) {
+            match (a.get(section), b.get(section)) {
+                (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => {
+                    for key in x.keys().chain(y.keys().filter(|k| !x.contains_key(*k))) {
+                        let name = format!("{section}.{key}");
+                        if x.get(key) != y.get(key) && !OUTPUT_ONLY.contains(&name.as_str()) {
+                            keys.push(name);
+                        }
+                    }
+                }
+                (x, y) if x != y => keys.push(section.clone()),
+                _ => {}
+            }
+        }
+        keys.sort();
+        keys
+    }
+
     pub fn validate(&self) -> Result<()> {
         positive("run.t_end", self.run.t_end, true)?;
         positive("run.dt_out", self.run.dt_out, false)?;

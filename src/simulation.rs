@@ -8,7 +8,7 @@ use crate::evlog::{EvLog, ACCRETION_COLUMNS, COLUMNS, SINK_COLUMNS};
 use crate::force::{compute_forces, ForceStats};
 use crate::gravity::compute_gravity;
 use crate::integrator::{initial_step, next_step, rkf_step};
-use crate::magnetic::set_field;
+use crate::magnetic::{carry_psi_over, set_field};
 use crate::morton;
 use crate::neighbours::CandidateList;
 use crate::params::{Domain, RunParams};
@@ -481,7 +481,26 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
             has(params.mhd.is_some())
         )));
     }
-    let mut sim = Simulation::new(snap.parts, params, snap.state);
+    let (mut parts, mut state) = (snap.parts, snap.state);
+    // A resume under changed physics: the stored derivatives are the old parameters', so
+    // all are recomputed, and ψ carries over where its evolved form or c_h changed.
+    let changed = snap.params.physics_differences(&params);
+    if resume && !changed.is_empty() {
+        if let (Some(old), Some(new)) = (&snap.params.mhd, &params.mhd) {
+            carry_psi_over(&mut parts, (&snap.params.eos, old), (&params.eos, new));
+        }
+        state.have_derivatives = false;
+        if verbose {
+            println!(
+                "{} differs from {} in {}: every derivative is recomputed at t = {:.6e}",
+                param_path.display(),
+                start_path.display(),
+                changed.join(", "),
+                state.time
+            );
+        }
+    }
+    let mut sim = Simulation::new(parts, params, state);
     sim.progress_every = verbose.then(|| Duration::from_secs(60));
     let wall = Instant::now();
     if !sim.state.have_derivatives {

@@ -5,7 +5,7 @@
 use lodestar::params::{Formalism, RunParams};
 use lodestar::setup::{self, mhd, Lattice};
 use lodestar::simulation;
-use lodestar::snapshot::{self, list_snapshots};
+use lodestar::snapshot::{self, list_snapshots, snapshot_path};
 use std::path::Path;
 
 /// A small run of each kind: hydrodynamic (Sod), MHD (Orszag–Tang, with cleaning and both
@@ -174,4 +174,90 @@ fn resume_matches(kind: Kind) {
     // the leftover was replaced by the complete snapshot of the same index
     assert!(!b.path().join("snap_00002.h5.tmp").exists());
     assert_same_run(a.path(), b.path());
+}
+
+/// ψ of every particle of a snapshot (from its evolved cleaning variable).
+fn physical_psi(snap: &snapshot::Snapshot) -> Vec<f64> {
+    let mhd = snap.params.mhd.as_ref().unwrap();
+    let p = &snap.parts;
+    (0..p.len())
+        .map(|i| {
+            let c = lodestar::eos::pressure_sound_speed(&snap.params.eos, p.rho[i], p.u[i]).1;
+            lodestar::magnetic::psi_of(p, i, c, mhd)
+        })
+        .collect()
+}
+
+/// A run resumed under another `mhd.psi_form` carries ψ over. At the instant of the change
+/// both forms give ψ the same rate (dψ/dt = c_h d(ψ/c_h)/dt), so over one short step after
+/// it the run must follow the run that kept the ψ/c_h form to far less than ψ changes in
+/// that step: measured, 1.2% of it. Overcleaning (c_h = 4 c_fast ≈ 4.7 here) sets ψ/c_h and
+/// ψ far apart: read as ψ, the evolved ψ/c_h leaves ψ at a fifth of its value, 10× the
+/// step's change apart. (Keeping the stored rates, which are the ψ/c_h form's, gives 2.5%:
+/// RKF1(2) weighs them by 1/256, so this does not test that they are recomputed.)
+#[test]
+fn resume_under_a_changed_psi_form_carries_psi_over() {
+    let (dt_out, t1, step) = (0.005, 0.01, 5e-4);
+    let run_and_resume = |dir: &Path, psi_form| {
+        let (parts, mut params) =
+            mhd::orszag_tang(24, Lattice::Closepacked, t1, Formalism::AverageH).unwrap();
+        params.run.dt_out = dt_out;
+        params.mhd.as_mut().unwrap().f_clean = 4.0;
+        setup::write_setup(dir, parts, params.clone(), false).unwrap();
+        run_with_threads(dir, 2, false);
+        params.run.t_end = t1 + step;
+        params.run.dt_out = step;
+        params.mhd.as_mut().unwrap().psi_form = psi_form;
+        std::fs::write(dir.join("run.toml"), params.to_toml()).unwrap();
+        run_with_threads(dir, 2, true);
+    };
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    run_and_resume(a.path(), lodestar::params::PsiForm::OverCh);
+    run_and_resume(b.path(), lodestar::params::PsiForm::Psi);
+    let read = |d: &Path, i| snapshot::read(&snapshot_path(d, i)).unwrap();
+    let changed = read(b.path(), 3);
+    assert_eq!(
+        changed.params.mhd.as_ref().unwrap().psi_form,
+        lodestar::params::PsiForm::Psi
+    );
+    let (before, kept) = (
+        physical_psi(&read(a.path(), 2)),
+        physical_psi(&read(a.path(), 3)),
+    );
+    let largest = |x: &[f64], y: &[f64]| {
+        x.iter()
+            .zip(y)
+            .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()))
+    };
+    let in_the_step = largest(&kept, &before);
+    let apart = largest(&kept, &physical_psi(&changed));
+    assert!(in_the_step > 0.0);
+    assert!(
+        apart < 0.1 * in_the_step,
+        "ψ differs by {apart:e}; it changed by {in_the_step:e} in the step"
+    );
+}
+
+/// The parameters a resume compares: a round trip through run.toml changes none, and the
+/// end time and output intervals do not count.
+#[test]
+fn physics_differences_name_the_changed_keys() {
+    use lodestar::setup::collapse::{collapse, CollapseOptions};
+    let (_, params, _) = collapse(&CollapseOptions {
+        n_sphere: 1000,
+        ..CollapseOptions::default()
+    })
+    .unwrap();
+    let same = RunParams::parse(&params.to_toml()).unwrap();
+    assert!(params.physics_differences(&same).is_empty());
+    let mut other = same.clone();
+    other.run.t_end *= 2.0;
+    other.run.dt_out *= 0.5;
+    other.integrator.neighbour_limiter = !other.integrator.neighbour_limiter;
+    other.mhd.as_mut().unwrap().psi_form = lodestar::params::PsiForm::Psi;
+    other.gravity = None;
+    assert_eq!(
+        params.physics_differences(&other),
+        ["gravity", "integrator.neighbour_limiter", "mhd.psi_form"]
+    );
 }
