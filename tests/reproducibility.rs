@@ -2,7 +2,7 @@
 //! bit for bit (issue: parallelism and determinism; files).
 #![allow(clippy::needless_range_loop)]
 
-use lodestar::params::{Formalism, RunParams};
+use lodestar::params::{Formalism, MhdParams, RunParams};
 use lodestar::setup::{self, mhd, Lattice};
 use lodestar::simulation;
 use lodestar::snapshot::{self, list_snapshots, snapshot_path};
@@ -260,4 +260,56 @@ fn physics_differences_name_the_changed_keys() {
         params.physics_differences(&other),
         ["gravity", "integrator.neighbour_limiter", "mhd.psi_form"]
     );
+}
+
+/// ψ itself is what a change of cleaning parameters keeps: each particle's ψ, read under
+/// the new parameters after `carry_psi_over`, equals its ψ under the old ones (ψ/c_h to ψ
+/// and back, and a new f_clean under the ψ/c_h form).
+#[test]
+fn carry_psi_over_keeps_psi_itself() {
+    use lodestar::magnetic::{carry_psi_over, psi_of};
+    use lodestar::params::PsiForm;
+    let snap_dir = tempfile::tempdir().unwrap();
+    let (parts, params) =
+        mhd::orszag_tang(16, Lattice::Closepacked, 0.1, Formalism::AverageH).unwrap();
+    setup::write_setup(snap_dir.path(), parts, params, false).unwrap();
+    let snap = snapshot::read(&snapshot_path(snap_dir.path(), 0)).unwrap();
+    let eos = snap.params.eos;
+    let over_ch = snap.params.mhd.unwrap();
+    let psi_form = MhdParams {
+        psi_form: PsiForm::Psi,
+        ..over_ch
+    };
+    let cleaner = MhdParams {
+        f_clean: 4.0,
+        ..over_ch
+    };
+    let mut p = snap.parts;
+    assert!(p.rho.iter().all(|&r| r > 0.0));
+    for i in 0..p.len() {
+        p.psi[i] = ((i as f64) * 0.37).sin();
+    }
+    let psi_under = |p: &lodestar::particles::Particles, mhd: &MhdParams| -> Vec<f64> {
+        (0..p.len())
+            .map(|i| {
+                let c = lodestar::eos::pressure_sound_speed(&eos, p.rho[i], p.u[i]).1;
+                psi_of(p, i, c, mhd)
+            })
+            .collect()
+    };
+    for (old, new) in [(over_ch, psi_form), (psi_form, over_ch), (over_ch, cleaner)] {
+        let (before, evolved) = (psi_under(&p, &old), p.psi.clone());
+        carry_psi_over(&mut p, (&eos, &old), (&eos, &new));
+        let after = psi_under(&p, &new);
+        for (x, y) in before.iter().zip(&after) {
+            assert!((x - y).abs() <= 1e-14 * x.abs(), "{x} became {y}");
+        }
+        // while the evolved variable changed: c_h = f_clean sqrt(c² + v_A²) lies in 1–1.31
+        // f_clean here (c = 1)
+        let moved = evolved
+            .iter()
+            .zip(&p.psi)
+            .any(|(e, f)| (e - f).abs() > 0.2 * e.abs());
+        assert!(moved);
+    }
 }
