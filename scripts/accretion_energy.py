@@ -3,7 +3,10 @@
 
 Accreting a particle takes its binding energy to the sink out of the budget that
 evolution.ev's etot sums: the pair potential G M m / r goes (G = 1), and so does the kinetic
-energy that merging loses, mu |dv|^2 / 2 with mu = M m / (M + m) (momentum is kept). For each
+energy that merging loses, mu |dv|^2 / 2 with mu = M m / (M + m) (momentum is kept). The
+sink-gas potential is taken as a point mass's (sinks.h_soft = 0); the accreted particle's
+potential with the rest of the gas stays with the sink, moved by at most r_acc, and is not
+counted. For each
 pair of consecutive rows of RUN/evolution.ev after the first accretion this prints the mass
 accreted, the number of events, that accretion term, the change of etot, and the rest (what
 the gas and the sinks did otherwise: gravity, shocks, the isothermal EOS's loss of heat).
