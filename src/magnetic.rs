@@ -36,6 +36,11 @@ pub fn psi_of(p: &Particles, i: usize, c_sound: f64, mhd: &MhdParams) -> f64 {
     )
 }
 
+/// ψ of particle i, with its sound speed from the equation of state.
+pub fn psi_under_eos(p: &Particles, i: usize, eos: &EosParams, mhd: &MhdParams) -> f64 {
+    psi_of(p, i, pressure_sound_speed(eos, p.rho[i], p.u[i]).1, mhd)
+}
+
 /// Re-expresses every particle's evolved cleaning variable under `new` parameters (a run
 /// resumed with another `mhd.psi_form`, `mhd.f_clean` or equation of state), so that ψ
 /// itself carries over unchanged: ψ/c_h evolved under one c_h is a different ψ under
@@ -46,12 +51,12 @@ pub fn carry_psi_over(
     new: (&EosParams, &MhdParams),
 ) {
     for i in 0..p.len() {
-        let c_sound = |eos: &EosParams| pressure_sound_speed(eos, p.rho[i], p.u[i]).1;
-        let psi = psi_of(p, i, c_sound(old.0), old.1);
+        let psi = psi_under_eos(p, i, old.0, old.1);
         p.psi[i] = match new.1.psi_form {
             PsiForm::Psi => psi,
             PsiForm::OverCh => {
-                let c_h = cleaning_speed(c_sound(new.0), p.b2(i), p.rho[i], new.1);
+                let c_sound = pressure_sound_speed(new.0, p.rho[i], p.u[i]).1;
+                let c_h = cleaning_speed(c_sound, p.b2(i), p.rho[i], new.1);
                 if c_h > 0.0 {
                     psi / c_h
                 } else {

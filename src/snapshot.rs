@@ -2,9 +2,9 @@
 //! dataset, `/particles` the per-particle arrays in id order, and `/integrator` what an
 //! exact resume needs. Files are written under a temporary name and renamed when complete.
 
-use crate::eos::{ieos, pressure_sound_speed};
+use crate::eos::ieos;
 use crate::error::{Error, Result};
-use crate::magnetic::psi_of;
+use crate::magnetic::psi_under_eos;
 use crate::params::{EosKind, EosParams, RunParams};
 use crate::particles::Particles;
 use crate::units::Units;
@@ -205,10 +205,7 @@ fn write_file(
         vectors(&g, "Bxyz", &p.bfield, &order)?;
         let psi: Vec<f64> = order
             .iter()
-            .map(|&i| {
-                let (_, c) = pressure_sound_speed(&params.eos, p.rho[i], p.u[i]);
-                psi_of(p, i, c, mhd)
-            })
+            .map(|&i| psi_under_eos(p, i, &params.eos, mhd))
             .collect();
         array(&g, "psi", &psi)?;
         array(&g, "divB", &reordered(&p.divb, &order))?;

@@ -181,10 +181,7 @@ fn physical_psi(snap: &snapshot::Snapshot) -> Vec<f64> {
     let mhd = snap.params.mhd.as_ref().unwrap();
     let p = &snap.parts;
     (0..p.len())
-        .map(|i| {
-            let c = lodestar::eos::pressure_sound_speed(&snap.params.eos, p.rho[i], p.u[i]).1;
-            lodestar::magnetic::psi_of(p, i, c, mhd)
-        })
+        .map(|i| lodestar::magnetic::psi_under_eos(p, i, &snap.params.eos, mhd))
         .collect()
 }
 
@@ -267,7 +264,7 @@ fn physics_differences_name_the_changed_keys() {
 /// and back, and a new f_clean under the ψ/c_h form).
 #[test]
 fn carry_psi_over_keeps_psi_itself() {
-    use lodestar::magnetic::{carry_psi_over, psi_of};
+    use lodestar::magnetic::{carry_psi_over, psi_under_eos};
     use lodestar::params::PsiForm;
     let snap_dir = tempfile::tempdir().unwrap();
     let (parts, params) =
@@ -291,10 +288,7 @@ fn carry_psi_over_keeps_psi_itself() {
     }
     let psi_under = |p: &lodestar::particles::Particles, mhd: &MhdParams| -> Vec<f64> {
         (0..p.len())
-            .map(|i| {
-                let c = lodestar::eos::pressure_sound_speed(&eos, p.rho[i], p.u[i]).1;
-                psi_of(p, i, c, mhd)
-            })
+            .map(|i| psi_under_eos(p, i, &eos, mhd))
             .collect()
     };
     for (old, new) in [(over_ch, psi_form), (psi_form, over_ch), (over_ch, cleaner)] {
