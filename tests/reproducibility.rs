@@ -190,8 +190,8 @@ fn physical_psi(snap: &snapshot::Snapshot) -> Vec<f64> {
 /// it the run must follow the run that kept the ψ/c_h form to far less than ψ changes in
 /// that step: measured, 1.2% of it. Overcleaning (c_h = 4 c_fast ≈ 4.7 here) sets ψ/c_h and
 /// ψ far apart: read as ψ, the evolved ψ/c_h leaves ψ at a fifth of its value, 10× the
-/// step's change apart. (Keeping the stored rates, which are the ψ/c_h form's, gives 2.5%:
-/// RKF1(2) weighs them by 1/256, so this does not test that they are recomputed.)
+/// step's change apart. (Keeping the stored rates, which are the ψ/c_h form's, gives 2.5%,
+/// within the limit; the next test checks that they are recomputed.)
 #[test]
 fn resume_under_a_changed_psi_form_carries_psi_over() {
     let (dt_out, t1, step) = (0.005, 0.01, 5e-4);
@@ -233,6 +233,75 @@ fn resume_under_a_changed_psi_form_carries_psi_over() {
         apart < 0.1 * in_the_step,
         "ψ differs by {apart:e}; it changed by {in_the_step:e} in the step"
     );
+}
+
+/// A run resumed under changed physics steps from derivatives of the new parameters: Sod,
+/// resumed with γ = 7/5 instead of 5/3 (so P = (γ−1)ρu drops by 40%), takes its first step
+/// exactly as a simulation started at the snapshot's state under the new parameters, with
+/// no derivatives, does (measured: bit for bit). Resuming from the stored rates (the γ = 5/3
+/// ones) instead puts the two 8.3e-3 of the step's change in v apart (measured with the
+/// recomputation removed): the stored rate sets the RKF1(2) midpoint.
+#[test]
+fn resume_under_changed_physics_recomputes_the_derivatives() {
+    let (t1, step) = (0.02, 1e-3);
+    let dir = tempfile::tempdir().unwrap();
+    let (parts, mut params) =
+        setup::sod(32, 16, Lattice::Closepacked, 5.0 / 3.0, t1, 0.02).unwrap();
+    params.run.dt_out = t1;
+    setup::write_setup(dir.path(), parts, params.clone(), false).unwrap();
+    run_with_threads(dir.path(), 2, false);
+    params.run.t_end = t1 + step;
+    params.run.dt_out = step;
+    params.eos.gamma = 7.0 / 5.0;
+    std::fs::write(dir.path().join("run.toml"), params.to_toml()).unwrap();
+    run_with_threads(dir.path(), 2, true);
+    let read = |i| snapshot::read(&snapshot_path(dir.path(), i)).unwrap();
+    let (before, resumed) = (read(1), read(2));
+    assert!(before.state.have_derivatives && before.state.dt_next > step);
+    let mut fresh = simulation::Simulation::new(
+        before.parts.clone(),
+        params,
+        snapshot::IntegratorState {
+            have_derivatives: false,
+            ..before.state
+        },
+    );
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap()
+        .install(|| fresh.advance_to(t1 + step))
+        .unwrap();
+    let largest = |x: &[Vec<f64>], y: &[Vec<f64>]| {
+        x.iter().zip(y).fold(0.0f64, |m, (p, q)| {
+            p.iter().zip(q).fold(m, |m, (a, b)| m.max((a - b).abs()))
+        })
+    };
+    // snapshots hold the particles in id order, the simulation in its Morton order
+    let (p0, p1, mut p2) = (&before.parts, &resumed.parts, fresh.parts.clone());
+    let mut by_id: Vec<usize> = (0..p2.len()).collect();
+    by_id.sort_by_key(|&i| p2.id[i]);
+    p2.u = by_id.iter().map(|&i| p2.u[i]).collect();
+    p2.vel = std::array::from_fn(|d| by_id.iter().map(|&i| p2.vel[d][i]).collect());
+    p2.id = by_id.iter().map(|&i| p2.id[i]).collect();
+    assert!(p0.id == p1.id && p1.id == p2.id);
+    for (name, start, got, want) in [
+        ("v", &p0.vel[..], &p1.vel[..], &p2.vel[..]),
+        (
+            "u",
+            std::slice::from_ref(&p0.u),
+            std::slice::from_ref(&p1.u),
+            std::slice::from_ref(&p2.u),
+        ),
+    ] {
+        let (in_the_step, apart) = (largest(got, start), largest(got, want));
+        assert!(in_the_step > 0.0);
+        assert!(
+            apart <= 1e-9 * in_the_step,
+            "{name}: the resumed run is {apart:e} from a fresh start; the step changed it by {in_the_step:e}"
+        );
+        println!("{name}: {apart:e} apart, {in_the_step:e} in the step");
+    }
 }
 
 /// The parameters a resume compares: a round trip through run.toml changes none, and the
