@@ -8,6 +8,8 @@ use crate::params::{Domain, EosKind, GravityParams, RunParams, SinkParams};
 use crate::particles::{Active, Particles};
 use lodestar_kernels::cubic::{self, phi_and_dphi};
 use lodestar_kernels::gravity::{point_pair, softened_pair, GravityAcc, SofteningSide};
+/// a · b (one vector, or a batch of lanes): the pair loops' own
+pub use lodestar_kernels::hydro::dot;
 use lodestar_kernels::{min_image, Lane, Simd};
 use rayon::prelude::*;
 
@@ -146,11 +148,6 @@ pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 /// a − b.
 pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-/// a · b (one vector, or a batch of lanes).
-pub fn dot<L: Lane>(a: [L; 3], b: [L; 3]) -> L {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Adds the pull of point masses m at separations d = r_target − r_source, softened with the
