@@ -14,7 +14,8 @@ lattice at fixed η = h / (m/ρ)^(1/3). Two consequences, both measured in Lodes
 1. Stability: a negative eigenvalue of T somewhere in the Brillouin zone is a mode that grows
    at sqrt(2 P_tot |λ| / ρ).
 2. Transverse waves along x feel an extra restoring force; for k → 0 it adds P_tot C / ρ to
-   v_A², C = Σ (m/ρ) ∂²W/∂y² x², a resolution-independent wave-speed error.
+   v_A², C = Σ (m/ρ) ∂²W/∂y² x², a resolution-independent wave-speed error; along an oblique
+   direction n the same sum with (n·r)² gives one C per transverse polarisation.
 
 Prints both for the simple cubic, fcc, hcp and bcc lattices at η = 1.2 (the cubic spline,
 the SPH density solved on the lattice; T in Bloch form, one 3×3 block per pair of
@@ -100,6 +101,18 @@ def analyse(kind, n=5):
 
     # transverse long-wave stiffness along x: C = Σ (m/ρ) ∂²W/∂y² x² (all sublattices)
     c_stiff = sum(np.sum(hess[(0, t)][:, 1, 1] * seps[(0, t)][:, 0] ** 2) for t in range(nb))
+    # along any direction n the two transverse stiffnesses are the eigenvalues, across n, of
+    # Σ (m/ρ) H (n·r)²: the same sum for a wave oblique to the lattice (tests.md M3's rotated
+    # box, n = (1, 2, 2)/3, and (1, 1, 1)/√3)
+    oblique = []
+    for n_dir in ([1, 2, 2], [1, 1, 1]):
+        n_hat = np.array(n_dir, float) / np.linalg.norm(n_dir)
+        m = sum(
+            np.einsum("bij,b->ij", hess[(0, t)], (seps[(0, t)] @ n_hat) ** 2) for t in range(nb)
+        )
+        across = np.eye(3) - np.outer(n_hat, n_hat)
+        lam = np.linalg.eigvalsh(across @ m @ across)
+        oblique.append((n_dir, sorted(lam, key=abs)[1:]))
     reciprocal = 2 * np.pi * np.linalg.inv(vectors).T
     worst, at, longitudinal = np.inf, None, 0.0
     fractions = np.linspace(0, 1, 13)
@@ -119,9 +132,12 @@ def analyse(kind, n=5):
     # every site displaced by ŷ cos(k x): the same amplitude on each sublattice
     pattern = np.tile([0.0, 1.0, 0.0], nb)
     zigzag = (pattern @ stiffness(k_zigzag) @ pattern).real / (pattern @ pattern)
-    stiff = P_TOT * c_stiff / (omega * rho_sph)
-    std = np.sqrt(1 / rho_sph + stiff) - 1
-    avg = np.sqrt(omega**2 / rho_sph + stiff) - 1
+    def offsets(c):
+        """Phase offset per period, standard and average-h, for transverse stiffness c."""
+        stiff = P_TOT * c / (omega * rho_sph)
+        return np.sqrt(1 / rho_sph + stiff) - 1, np.sqrt(omega**2 / rho_sph + stiff) - 1
+
+    std, avg = offsets(c_stiff)
     growth = np.sqrt(2 * P_TOT * max(-worst, 0)) * h  # in units of 1/h (ρ = 1)
     verdict = "stable" if worst > -1e-9 else f"grows at {growth:.2f}/h"
     print(
@@ -130,6 +146,9 @@ def analyse(kind, n=5):
         f"plane zig-zag {zigzag * h * h:+.4f}"
         f"  M3 phase offset per period: standard {std:+.4f}, average-h {avg:+.4f}"
     )
+    for n_dir, lam in oblique:
+        pairs = ", ".join("{:+.4f}/{:+.4f}".format(*offsets(c)) for c in lam)
+        print(f"      along {tuple(n_dir)}: C {lam[0]:+.4f}, {lam[1]:+.4f}; standard/average-h offsets {pairs}")
 
 
 if __name__ == "__main__":
