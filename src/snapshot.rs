@@ -164,6 +164,18 @@ fn write_file(
     array(&hdr, "npartoftype", &npartoftype)?;
     scalar(&hdr, "ndustsmall", 0i32)?;
     scalar(&hdr, "ndustlarge", 0i32)?;
+    // what plonk reads besides (Phantom's type numbers; RK2 = (3/2) polyk, the (2/3) u of
+    // the isothermal and barotropic EOS taken from the first particle, which plonk's
+    // isothermal pressure uses; the per-particle u is in /particles/u)
+    scalar(&hdr, "idust", 7i32)?;
+    scalar(&hdr, "idustbound", 18i32)?;
+    scalar(&hdr, "RK2", order.first().map_or(0.0, |&i| p.u[i]))?;
+    let mhd_tag = if p.mhd { "+MHD" } else { "" };
+    string(
+        &hdr,
+        "fileident",
+        &format!("FT:Lodestar{mhd_tag} {}", env!("CARGO_PKG_VERSION")),
+    )?;
     string(&hdr, "code", "lodestar")?;
     string(&hdr, "version", env!("CARGO_PKG_VERSION"))?;
     let formalism = params.mhd.as_ref().map_or("none", |m| m.formalism.name());

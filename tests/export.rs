@@ -1,6 +1,7 @@
 //! Export (issue 6): a Phantom dump of a collapse snapshot reads back in Lodestar's own
 //! reader with identical values; the SWIFT-style file holds the same particles; and, where
-//! Python has sarracen and yt, those tools read both (scripts/check-export.py).
+//! Python has them, sarracen reads the dump, yt the SWIFT file and plonk the snapshot
+//! (scripts/check-export.py).
 
 use lodestar::export::{read_phantom, write_phantom, write_swift, Values};
 use lodestar::setup::collapse::{collapse, CollapseOptions};
@@ -103,8 +104,10 @@ fn phantom_dump_and_swift_file_hold_the_snapshot() {
         .unwrap();
     assert_eq!(code.as_str(), "SWIFT");
 
-    // sarracen and yt, where installed
-    let status = std::process::Command::new("python3")
+    // sarracen, yt and plonk (which reads the snapshot itself), where installed; the
+    // interpreter is LODESTAR_PYTHON if set (a virtual environment with the tools)
+    let python = std::env::var("LODESTAR_PYTHON").unwrap_or_else(|_| "python3".into());
+    let status = std::process::Command::new(python)
         .arg(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/scripts/check-export.py"
@@ -114,10 +117,11 @@ fn phantom_dump_and_swift_file_hold_the_snapshot() {
         .arg(p.len().to_string())
         .arg(p.mass.iter().sum::<f64>().to_string())
         .arg((summary.b0_microgauss * 1e-6).to_string())
+        .arg(snapshot_path(dir.path(), 0))
         .status();
     match status.map(|s| s.code()) {
-        Ok(Some(0)) => println!("sarracen and yt read the exports"),
-        Ok(Some(2)) | Err(_) => println!("sarracen or yt not installed: skipped"),
+        Ok(Some(0)) => println!("the installed tools read the files"),
+        Ok(Some(2)) | Err(_) => println!("none of sarracen, yt, plonk installed: skipped"),
         Ok(code) => panic!("scripts/check-export.py failed ({code:?})"),
     }
 }
