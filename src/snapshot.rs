@@ -164,9 +164,9 @@ fn write_file(
     array(&hdr, "npartoftype", &npartoftype)?;
     scalar(&hdr, "ndustsmall", 0i32)?;
     scalar(&hdr, "ndustlarge", 0i32)?;
-    // what plonk reads besides (Phantom's type numbers; RK2 = (3/2) polyk, the (2/3) u of
-    // the isothermal and barotropic EOS taken from the first particle, which plonk's
-    // isothermal pressure uses; the per-particle u is in /particles/u)
+    // what plonk reads besides: Phantom's type numbers, and RK2 = (3/2) polyk with
+    // polyk = c_s² = (2/3) u (isothermal and barotropic EOS), i.e. the u of the first
+    // particle, for plonk's isothermal pressure (each particle's u is in /particles/u)
     scalar(&hdr, "idust", 7i32)?;
     scalar(&hdr, "idustbound", 18i32)?;
     scalar(&hdr, "RK2", order.first().map_or(0.0, |&i| p.u[i]))?;
