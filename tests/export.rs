@@ -104,6 +104,21 @@ fn phantom_dump_and_swift_file_hold_the_snapshot() {
         .unwrap();
     assert_eq!(code.as_str(), "SWIFT");
 
+    // the header values plonk.load_snap needs besides interface.md's (it fails without
+    // idust; its isothermal pressure reads RK2)
+    let hdr = hdf5::File::open(snapshot_path(dir.path(), 0))
+        .unwrap()
+        .group("header")
+        .unwrap();
+    let int = |k: &str| hdr.dataset(k).unwrap().read_scalar::<i32>().unwrap();
+    assert_eq!(
+        (int("idust"), int("idustbound"), int("ndustlarge")),
+        (7, 18, 0)
+    );
+    let rk2 = hdr.dataset("RK2").unwrap().read_scalar::<f64>().unwrap();
+    let first_u = p.id.iter().zip(&p.u).min_by_key(|(id, _)| **id).unwrap().1;
+    assert_eq!(rk2, *first_u);
+
     // sarracen, yt and plonk (which reads the snapshot itself), where installed; the
     // interpreter is LODESTAR_PYTHON if set (a virtual environment with the tools)
     let python = std::env::var("LODESTAR_PYTHON").unwrap_or_else(|_| "python3".into());
