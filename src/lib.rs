@@ -29,6 +29,7 @@ pub mod params;
 pub mod particles;
 pub mod plot;
 pub mod render;
+pub mod resources;
 pub mod scan;
 pub mod setup;
 pub mod simulation;

@@ -2,6 +2,8 @@
 //! stable ids. Every per-particle array is listed once, in [`Particles::arrays_mut`], so
 //! reordering (Morton sort) and I/O cannot miss one.
 
+use crate::error::Result;
+use crate::resources::{ensure_memory, STATE_BYTES};
 use rayon::prelude::*;
 use std::ops::Range;
 
@@ -72,14 +74,25 @@ impl Particles {
     }
 
     /// Empty store with room for `n` particles.
-    pub fn with_capacity(n: usize) -> Self {
+    /// Room for `n` particles, refused where this machine's memory cannot hold them.
+    pub fn with_capacity(n: usize) -> Result<Self> {
         let mut p = Particles::default();
-        p.id.reserve(n);
-        p.itype.reserve(n);
-        for a in p.arrays_mut() {
+        p.reserve(n, &format!("allocating {n} particles"))?;
+        Ok(p)
+    }
+
+    /// Room for `n` more particles (`what` names them in the error), refused before it is
+    /// allocated where this machine's memory cannot hold them.
+    pub fn reserve(&mut self, n: usize, what: &str) -> Result<()> {
+        let total = self.len() as u64 + n as u64;
+        let held = self.len() as u64 * STATE_BYTES;
+        ensure_memory(what, total, STATE_BYTES, held)?;
+        self.id.reserve(n);
+        self.itype.reserve(n);
+        for a in self.arrays_mut() {
             a.reserve(n);
         }
-        p
+        Ok(())
     }
 
     /// Appends a gas particle at rest-frame state; derived fields start at zero.

@@ -7,6 +7,7 @@ use crate::error::{Error, Result};
 use crate::magnetic::psi_under_eos;
 use crate::params::{EosKind, EosParams, RunParams};
 use crate::particles::Particles;
+use crate::resources::{ensure_memory, STATE_BYTES};
 use crate::units::Units;
 use hdf5::types::VarLenUnicode;
 use hdf5::{File, Group, H5Type};
@@ -319,6 +320,8 @@ pub fn read(path: &Path) -> Result<Snapshot> {
             .map_err(|e| bad(format!("/{gname}/{name}: {e}")))
     };
     let n = get_scalar(&hdr, "header", "nparttot")? as usize;
+    let what = format!("reading {}", path.display());
+    ensure_memory(&what, n as u64, STATE_BYTES, 0)?;
     let time = get_scalar(&hdr, "header", "time")?;
     let problem = hdr
         .dataset("problem")

@@ -412,7 +412,7 @@ mod tests {
 
     /// A clustered, irregular cloud: leaves of every size from 1 to 8.
     fn cloud(n: usize) -> Particles {
-        let mut p = Particles::with_capacity(n);
+        let mut p = Particles::with_capacity(n).unwrap();
         let mut seed = 12345u64;
         let mut rand = || {
             seed = seed

@@ -288,3 +288,35 @@ fn bad_gravity_and_sink_parameters_are_rejected_with_the_key() {
         &["--n"],
     );
 }
+
+/// A job too large for the machine's memory stops before it allocates, with the sizes:
+/// a setup (nothing is written), and a snapshot whose header claims more particles than fit.
+#[test]
+fn jobs_too_large_for_the_memory_are_refused_before_they_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let big = dir.path().join("big");
+    let out = lodestar(&[
+        "setup",
+        "collapse",
+        "--n-sphere",
+        "1e10",
+        "--out",
+        big.to_str().unwrap(),
+    ]);
+    fails_with(&out, &["a lattice of", "GiB", "memory is available"]);
+    assert!(!big.join("run.toml").exists() && !big.join("snap_00000.h5").exists());
+
+    let run = dir.path().join("sod");
+    setup_sod(&run);
+    let snap = run.join("snap_00000.h5");
+    {
+        let f = hdf5::File::open_rw(&snap).unwrap();
+        let n = f.group("header").unwrap().dataset("nparttot").unwrap();
+        n.write_scalar(&10_000_000_000_000i64).unwrap();
+    }
+    let toml = run.join("run.toml");
+    fails_with(
+        &lodestar(&["run", toml.to_str().unwrap()]),
+        &["snap_00000.h5", "10000000000000 particles", "GiB"],
+    );
+}

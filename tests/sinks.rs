@@ -105,7 +105,8 @@ fn cold_sphere_in(r_acc: f64, periodic: Option<[f64; 3]>) -> Simulation {
     let dx = 0.05;
     fill_lattice(&mut p, Lattice::Cubic, [-0.2; 3], [0.2; 3], dx, 1.0, |_| {
         ([0.0; 3], 0.0)
-    });
+    })
+    .unwrap();
     let keep: Vec<bool> = (0..p.len())
         .map(|i| (0..3).map(|d| p.pos[d][i].powi(2)).sum::<f64>() < 0.04)
         .collect();

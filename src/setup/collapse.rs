@@ -164,24 +164,24 @@ pub fn collapse(o: &CollapseOptions) -> Result<(Particles, RunParams, CollapseSu
             dx,
             1.0,
             |_| ([0.0; 3], 0.0),
-        );
+        )?;
         let inside: Vec<bool> = (0..cloud.len())
             .map(|i| r2(&cloud, i) < radius * radius)
             .collect();
         cloud.retain(&inside);
-        cloud
+        Ok::<_, crate::error::Error>(cloud)
     };
     // the spacing whose cut sphere holds closest to n_sphere particles (the cut is not
     // smooth in Δx, so a few secant-like corrections)
     let mut dx = (4.0 / 3.0 * PI * radius.powi(3) / (o.n_sphere as f64 * cell)).cbrt();
-    let mut cloud = cut_sphere(dx);
+    let mut cloud = cut_sphere(dx)?;
     for _ in 0..6 {
         let miss = cloud.len() as f64 / o.n_sphere as f64;
         if (miss - 1.0).abs() < 0.005 {
             break;
         }
         let trial_dx = dx * miss.cbrt();
-        let trial = cut_sphere(trial_dx);
+        let trial = cut_sphere(trial_dx)?;
         if (trial.len() as f64 / o.n_sphere as f64 - 1.0).abs() < (miss - 1.0).abs() {
             (dx, cloud) = (trial_dx, trial);
         } else {
@@ -200,7 +200,7 @@ pub fn collapse(o: &CollapseOptions) -> Result<(Particles, RunParams, CollapseSu
         dx_medium,
         m,
         |_| ([0.0; 3], 0.0),
-    );
+    )?;
     let outside: Vec<bool> = (0..medium.len())
         .map(|i| r2(&medium, i) >= radius * radius)
         .collect();
@@ -212,7 +212,7 @@ pub fn collapse(o: &CollapseOptions) -> Result<(Particles, RunParams, CollapseSu
     let rho_medium = n_medium as f64 * m / v_medium;
     let c2_medium = c_s * c_s * rho0 / rho_medium;
 
-    let mut p = Particles::with_capacity(n_sphere + n_medium);
+    let mut p = Particles::with_capacity(n_sphere + n_medium)?;
     for i in 0..n_sphere {
         let x = [cloud.pos[0][i], cloud.pos[1][i], cloud.pos[2][i]];
         let v = [-omega * x[1], omega * x[0], 0.0];

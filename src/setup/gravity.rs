@@ -67,7 +67,7 @@ pub fn gravity_sphere(
 ) -> Result<(Particles, RunParams)> {
     check_n(n)?;
     let mut rng = SplitMix::new(seed);
-    let mut p = Particles::with_capacity(n);
+    let mut p = Particles::with_capacity(n)?;
     let h0 = HFACT * (4.0 * std::f64::consts::PI / (3.0 * n as f64)).cbrt();
     while p.len() < n {
         let x: [f64; 3] = std::array::from_fn(|_| 2.0 * rng.uniform() - 1.0);
@@ -95,8 +95,8 @@ fn lattice_sphere(
     // an odd-symmetric box centred on the origin; the lattice is cut after
     fill_lattice(&mut cube, lattice, [-1.0; 3], [1.0; 3], dx, 1.0, |_| {
         ([0.0; 3], u)
-    });
-    let mut p = Particles::with_capacity(n + n / 8);
+    })?;
+    let mut p = Particles::with_capacity(n + n / 8)?;
     for i in 0..cube.len() {
         let x = [cube.pos[0][i], cube.pos[1][i], cube.pos[2][i]];
         let r = x.iter().map(|c| c * c).sum::<f64>().sqrt();
@@ -290,8 +290,8 @@ pub fn cylinder(
         dx,
         1.0,
         |_| ([0.0; 3], u),
-    );
-    let mut p = Particles::with_capacity(n);
+    )?;
+    let mut p = Particles::with_capacity(n)?;
     for i in 0..cube.len() {
         let x = [cube.pos[0][i], cube.pos[1][i], cube.pos[2][i]];
         let r = x[0].hypot(x[1]);

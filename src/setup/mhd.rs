@@ -144,13 +144,13 @@ fn fill_slab(
     dx: f64,
     rho: f64,
     state: impl Fn([f64; 3]) -> ([f64; 3], f64, [f64; 3]),
-) -> Particles {
+) -> Result<Particles> {
     let mut p = Particles::default();
     let m = rho * lattice.cell_volume() * dx.powi(3);
     fill_lattice(&mut p, lattice, domain.min, domain.max, dx, m, |x| {
         let (v, u, _) = state(x);
         (v, u)
-    });
+    })?;
     // the lattice is stretched to fit the box: give each particle the exact mean density
     let volume: f64 = domain.size().iter().product();
     let m_exact = rho * volume / p.len() as f64;
@@ -163,7 +163,7 @@ fn fill_slab(
             p.bfield[d][i] = b[d];
         }
     }
-    p
+    Ok(p)
 }
 
 /// Circularly polarised Alfvén wave along x (tests.md M3; Tóth 2000): ρ = 1, P = 0.1,
@@ -188,7 +188,7 @@ pub fn alfven(
         let (s, c) = (2.0 * PI * x[0]).sin_cos();
         let perp = [0.1 * s, 0.1 * c];
         ([0.0, perp[0], perp[1]], u, [1.0, perp[0], perp[1]])
-    });
+    })?;
     let prm = mhd_params("alfven", gamma, domain, t_end, t_end / 4.0, formalism);
     Ok((p, prm))
 }
@@ -212,7 +212,7 @@ pub fn orszag_tang(
         let v = [-(tau * x[1]).sin(), (tau * x[0]).sin(), 0.0];
         let b = [-b0 * (tau * x[1]).sin(), b0 * (2.0 * tau * x[0]).sin(), 0.0];
         (v, u, b)
-    });
+    })?;
     let prm = mhd_params("orszag-tang", gamma, domain, t_end, t_end / 4.0, formalism);
     Ok((p, prm))
 }
@@ -237,7 +237,7 @@ pub fn current_loop(
             [0.0; 3]
         };
         ([2.0, 1.0, 0.0], u, b)
-    });
+    })?;
     let prm = mhd_params("current-loop", gamma, domain, t_end, t_end / 4.0, formalism);
     Ok((p, prm))
 }
@@ -257,10 +257,10 @@ pub fn rotor(
     let bx = 5.0 / (4.0 * PI).sqrt();
     let ambient = fill_slab(lattice, &domain, dx, 1.0, |_| {
         ([0.0; 3], 0.0, [bx, 0.0, 0.0])
-    });
+    })?;
     let disc = fill_slab(lattice, &domain, 0.5 * dx, 10.0, |_| {
         ([0.0; 3], 0.0, [bx, 0.0, 0.0])
-    });
+    })?;
     let mut p = Particles::default();
     p.enable_mhd();
     for (src, inside) in [(&ambient, false), (&disc, true)] {
@@ -310,7 +310,7 @@ pub fn divb_blob(
             0.0
         };
         (v, u, [bx, 0.0, s])
-    });
+    })?;
     let prm = mhd_params("divb-blob", gamma, domain, t_end, t_end / 4.0, formalism);
     Ok((p, prm))
 }

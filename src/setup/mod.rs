@@ -8,6 +8,7 @@ use crate::params::{
     RunSection, Viscosity,
 };
 use crate::particles::Particles;
+use crate::resources;
 use crate::simulation::{Simulation, ACCRETION_LOG, EVOLUTION_LOG, SINK_LOG};
 use crate::snapshot::{self, snapshot_path, IntegratorState};
 use crate::units::Units;
@@ -119,7 +120,8 @@ impl Lattice {
 /// Appends a lattice of nearest-neighbour spacing `dx` filling [lo, hi), periodic over that
 /// region: the row and layer spacings are stretched slightly so that whole numbers fit;
 /// mass `m` each;
-/// `state(x)` gives each particle's velocity and u.
+/// `state(x)` gives each particle's velocity and u. Refuses a lattice too large for this
+/// machine's memory before allocating it.
 pub fn fill_lattice(
     p: &mut Particles,
     kind: Lattice,
@@ -128,7 +130,7 @@ pub fn fill_lattice(
     dx: f64,
     m: f64,
     state: impl Fn([f64; 3]) -> ([f64; 3], f64),
-) {
+) -> Result<()> {
     let (row, layer) = kind.row_layer();
     let nominal = [kind.along_row() * dx, row * dx, layer * dx];
     let len: [f64; 3] = std::array::from_fn(|d| hi[d] - lo[d]);
@@ -141,6 +143,11 @@ pub fn fill_lattice(
             _ => n,
         }
     });
+    let sites = n.iter().fold(1usize, |a, &b| a.saturating_mul(b));
+    p.reserve(
+        sites,
+        &format!("a lattice of {}×{}×{} sites", n[0], n[1], n[2]),
+    )?;
     let step: [f64; 3] = std::array::from_fn(|d| len[d] / n[d] as f64);
     for k in 0..n[2] {
         for j in 0..n[1] {
@@ -169,6 +176,7 @@ pub fn fill_lattice(
             }
         }
     }
+    Ok(())
 }
 
 /// Appends a cubic lattice of spacing `dx` filling [lo, hi) (cell-centred).
@@ -179,7 +187,7 @@ pub fn cubic_lattice(
     dx: f64,
     m: f64,
     state: impl Fn([f64; 3]) -> ([f64; 3], f64),
-) {
+) -> Result<()> {
     fill_lattice(p, Lattice::Cubic, lo, hi, dx, m, state)
 }
 
@@ -239,12 +247,12 @@ pub fn shock_tube(
         (1.0, right.rho / left.rho)
     };
     let m = left.rho * lattice.cell_volume() * dx.powi(3);
-    let mut p = Particles::with_capacity(4 * nx * ny * ny + nx * ny * ny / 2);
+    let mut p = Particles::with_capacity(4 * nx * ny * ny + nx * ny * ny / 2)?;
     let (lo, hi) = (domain.min, domain.max);
     let u = |s: &TubeState| s.pressure / ((gamma - 1.0) * s.rho);
     fill_lattice(&mut p, lattice, lo, [0.0, hi[1], hi[2]], dx, m, |_| {
         (left.v, u(&left))
-    });
+    })?;
     let n_left = p.len();
     fill_lattice(
         &mut p,
@@ -254,7 +262,7 @@ pub fn shock_tube(
         coarsen * dx,
         m * mass_ratio,
         |_| (right.v, u(&right)),
-    );
+    )?;
     if left.b.iter().chain(&right.b).any(|&b| b != 0.0) {
         p.enable_mhd();
         for i in 0..p.len() {
@@ -314,9 +322,9 @@ pub fn unit_box(nx: usize) -> Result<(f64, Domain)> {
 pub fn sedov(nx: usize, gamma: f64, t_end: f64, dt_out: f64) -> Result<(Particles, RunParams)> {
     let (dx, domain) = unit_box(nx)?;
     let m = dx.powi(3);
-    let mut p = Particles::with_capacity(nx * nx * nx);
+    let mut p = Particles::with_capacity(nx * nx * nx)?;
     let h_dep = HFACT * dx;
-    cubic_lattice(&mut p, domain.min, domain.max, dx, m, |_| ([0.0; 3], 0.0));
+    cubic_lattice(&mut p, domain.min, domain.max, dx, m, |_| ([0.0; 3], 0.0))?;
     let r = |i: usize| (0..3).map(|d| p.pos[d][i].powi(2)).sum::<f64>().sqrt();
     let weights: Vec<f64> = (0..p.len()).map(|i| cubic::w(r(i), h_dep)).collect();
     let wsum: f64 = weights.iter().sum();
@@ -336,7 +344,7 @@ pub fn sedov(nx: usize, gamma: f64, t_end: f64, dt_out: f64) -> Result<(Particle
 pub fn lattice(nx: usize, mhd: bool, t_end: f64, dt_out: f64) -> Result<(Particles, RunParams)> {
     let (dx, domain) = unit_box(nx)?;
     let tau = 2.0 * std::f64::consts::PI;
-    let mut p = Particles::with_capacity(nx * nx * nx);
+    let mut p = Particles::with_capacity(nx * nx * nx)?;
     cubic_lattice(&mut p, domain.min, domain.max, dx, dx.powi(3), |x| {
         let v = [
             0.1 * (tau * x[1]).sin(),
@@ -344,7 +352,7 @@ pub fn lattice(nx: usize, mhd: bool, t_end: f64, dt_out: f64) -> Result<(Particl
             0.1 * (tau * x[0]).sin() + 0.05 * (tau * x[2]).sin(),
         ];
         (v, 1.0)
-    });
+    })?;
     let mut params = adiabatic_params("lattice", 5.0 / 3.0, domain, t_end, dt_out);
     params.viscosity.switch = true;
     if mhd {
@@ -390,6 +398,9 @@ pub fn write_setup(dir: &Path, mut parts: Particles, params: RunParams, force: b
         )));
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let n = parts.len() as u64;
+    let what = format!("setting up {n} particles");
+    resources::ensure_memory(&what, n, resources::RUN_BYTES, n * resources::STATE_BYTES)?;
     parts.alpha.fill(params.viscosity.alpha);
     let mut sim = Simulation::new(parts, params, IntegratorState::START);
     sim.reorder();

@@ -32,7 +32,7 @@ pub fn lattice_sim_on(
     let dx = 1.0 / (cells as f64 * kind.along_row());
     let mut p = Particles::default();
     let m = rho0 * kind.cell_volume() * dx.powi(3);
-    fill_lattice(&mut p, kind, domain.min, domain.max, dx, m, state);
+    fill_lattice(&mut p, kind, domain.min, domain.max, dx, m, state).unwrap();
     let mut params = adiabatic_params("lattice", 5.0 / 3.0, domain, 1.0, 1.0);
     tweak(&mut params);
     p.alpha.fill(params.viscosity.alpha);
