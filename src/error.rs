@@ -26,6 +26,9 @@ pub enum Error {
     /// The command cannot be carried out as asked.
     #[error("{0}")]
     Usage(String),
+    /// The job needs more memory than the machine has available.
+    #[error("{0}")]
+    Memory(String),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

@@ -47,7 +47,7 @@ pub fn ensure_fits(
     match available {
         Some(free) if need > free => {
             let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
-            Err(Error::Usage(format!(
+            Err(Error::Memory(format!(
                 "{what} needs about {:.1} GiB ({n} particles at {bytes_each} bytes), but {:.1} GiB of memory is available: use fewer particles or a machine with more memory",
                 gib(n.saturating_mul(bytes_each)),
                 gib(free + held)

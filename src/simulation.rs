@@ -411,6 +411,8 @@ fn newest_readable(snaps: &[(usize, PathBuf)]) -> Result<(usize, PathBuf, snapsh
                 }
                 return Ok((*i, path.clone(), snap));
             }
+            // a snapshot too large for this machine is not damaged: nothing is moved
+            Err(e @ Error::Memory(_)) => return Err(e),
             Err(e) => damaged.push((path.clone(), e)),
         }
     }

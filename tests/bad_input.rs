@@ -290,7 +290,8 @@ fn bad_gravity_and_sink_parameters_are_rejected_with_the_key() {
 }
 
 /// A job too large for the machine's memory stops before it allocates, with the sizes:
-/// a setup (nothing is written), and a snapshot whose header claims more particles than fit.
+/// a setup (nothing is written), and a resume from a snapshot whose header claims more
+/// particles than fit.
 #[test]
 fn jobs_too_large_for_the_memory_are_refused_before_they_start() {
     let dir = tempfile::tempdir().unwrap();
@@ -306,9 +307,12 @@ fn jobs_too_large_for_the_memory_are_refused_before_they_start() {
     fails_with(&out, &["a lattice of", "GiB", "memory is available"]);
     assert!(!big.join("run.toml").exists() && !big.join("snap_00000.h5").exists());
 
+    // a resume whose newest snapshot claims 1e13 particles stops there: that snapshot is not
+    // damaged, so it is not moved aside for the older one
     let run = dir.path().join("sod");
     setup_sod(&run);
-    let snap = run.join("snap_00000.h5");
+    let snap = run.join("snap_00001.h5");
+    std::fs::copy(run.join("snap_00000.h5"), &snap).unwrap();
     {
         let f = hdf5::File::open_rw(&snap).unwrap();
         let n = f.group("header").unwrap().dataset("nparttot").unwrap();
@@ -316,7 +320,8 @@ fn jobs_too_large_for_the_memory_are_refused_before_they_start() {
     }
     let toml = run.join("run.toml");
     fails_with(
-        &lodestar(&["run", toml.to_str().unwrap()]),
-        &["snap_00000.h5", "10000000000000 particles", "GiB"],
+        &lodestar(&["run", toml.to_str().unwrap(), "--resume"]),
+        &["snap_00001.h5", "10000000000000 particles", "GiB"],
     );
+    assert!(snap.exists() && !run.join("snap_00001.h5.unreadable").exists());
 }
