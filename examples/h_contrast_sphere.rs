@@ -81,8 +81,8 @@ fn run() -> Result<(), String> {
             }
             let id = p.len();
             p.push(id as u64, m, x, [0.0; 3], src.u[i], src.h[i]);
-            for d in 0..3 {
-                p.bfield[d][id] = b[d];
+            for (component, &b_d) in p.bfield.iter_mut().zip(&b) {
+                component[id] = b_d;
             }
         }
     }
