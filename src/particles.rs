@@ -73,8 +73,8 @@ impl Particles {
         self.id.is_empty()
     }
 
-    /// Empty store with room for `n` particles.
-    /// Room for `n` particles, refused where this machine's memory cannot hold them.
+    /// Empty store with room for `n` particles, refused where this machine's memory cannot
+    /// hold them.
     pub fn with_capacity(n: usize) -> Result<Self> {
         let mut p = Particles::default();
         p.reserve(n, &format!("allocating {n} particles"))?;
