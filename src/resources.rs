@@ -43,13 +43,13 @@ pub fn ensure_fits(
     held: u64,
     available: Option<u64>,
 ) -> Result<()> {
-    let need = n.saturating_mul(bytes_each).saturating_sub(held);
+    let total = n.saturating_mul(bytes_each);
     match available {
-        Some(free) if need > free => {
+        Some(free) if total.saturating_sub(held) > free => {
             let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
             Err(Error::Memory(format!(
                 "{what} needs about {:.1} GiB ({n} particles at {bytes_each} bytes), but {:.1} GiB of memory is available: use fewer particles or a machine with more memory",
-                gib(n.saturating_mul(bytes_each)),
+                gib(total),
                 gib(free + held)
             )))
         }
@@ -60,6 +60,18 @@ pub fn ensure_fits(
 /// [`ensure_fits`] against this machine's available memory.
 pub fn ensure_memory(what: &str, n: u64, bytes_each: u64, held: u64) -> Result<()> {
     ensure_fits(what, n, bytes_each, held, available_bytes())
+}
+
+/// Refuses to `action` (setting up, running) a simulation of `n` particles whose state is
+/// already held, where the rest of what a run holds does not fit.
+pub fn ensure_simulation_fits(action: &str, n: usize) -> Result<()> {
+    let n = n as u64;
+    ensure_memory(
+        &format!("{action} {n} particles"),
+        n,
+        RUN_BYTES,
+        n * STATE_BYTES,
+    )
 }
 
 #[cfg(test)]

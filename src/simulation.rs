@@ -13,7 +13,7 @@ use crate::morton;
 use crate::neighbours::CandidateList;
 use crate::params::{Domain, RunParams};
 use crate::particles::{Active, Particles};
-use crate::resources::{ensure_memory, RUN_BYTES, STATE_BYTES};
+use crate::resources::ensure_simulation_fits;
 use crate::sinks::{accrete, sink_gravity, try_create, Accretion, Separation};
 use crate::snapshot::{self, list_snapshots, snapshot_path, IntegratorState};
 use crate::tree::Tree;
@@ -485,9 +485,7 @@ pub fn run(param_path: &Path, resume: bool, verbose: bool) -> Result<RunSummary>
         )));
     }
     let (mut parts, mut state) = (snap.parts, snap.state);
-    let n = parts.len() as u64;
-    let what = format!("running {n} particles");
-    ensure_memory(&what, n, RUN_BYTES, n * STATE_BYTES)?;
+    ensure_simulation_fits("running", parts.len())?;
     // A resume under changed physics: the stored derivatives are the old parameters', so
     // all are recomputed, and ψ carries over where its evolved form or c_h changed.
     let changed = snap.params.physics_differences(&params);

@@ -281,9 +281,7 @@ fn resume_under_changed_physics_recomputes_the_derivatives() {
     let (p0, p1, mut p2) = (&before.parts, &resumed.parts, fresh.parts.clone());
     let mut by_id: Vec<usize> = (0..p2.len()).collect();
     by_id.sort_by_key(|&i| p2.id[i]);
-    p2.u = by_id.iter().map(|&i| p2.u[i]).collect();
-    p2.vel = std::array::from_fn(|d| by_id.iter().map(|&i| p2.vel[d][i]).collect());
-    p2.id = by_id.iter().map(|&i| p2.id[i]).collect();
+    p2.permute(&by_id);
     assert!(p0.id == p1.id && p1.id == p2.id);
     for (name, start, got, want) in [
         ("v", &p0.vel[..], &p1.vel[..], &p2.vel[..]),

@@ -398,9 +398,7 @@ pub fn write_setup(dir: &Path, mut parts: Particles, params: RunParams, force: b
         )));
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let n = parts.len() as u64;
-    let what = format!("setting up {n} particles");
-    resources::ensure_memory(&what, n, resources::RUN_BYTES, n * resources::STATE_BYTES)?;
+    resources::ensure_simulation_fits("setting up", parts.len())?;
     parts.alpha.fill(params.viscosity.alpha);
     let mut sim = Simulation::new(parts, params, IntegratorState::START);
     sim.reorder();
