@@ -14,7 +14,7 @@
 
 use lodestar::params::{Domain, EosKind, Formalism};
 use lodestar::particles::Particles;
-use lodestar::setup::{fill_lattice, mhd::mhd_params, write_setup, Lattice};
+use lodestar::setup::{combine_regions, fill_lattice, mhd::mhd_params, write_setup, Lattice};
 use std::path::Path;
 
 fn main() {
@@ -53,8 +53,7 @@ fn run() -> Result<(), String> {
     };
     let dx = 2.0 / nx as f64;
     let (m, radius) = (dx.powi(3), 0.35);
-    // u = (3/2) P/ρ: isothermal P = (2/3) u ρ = 1 on both sides
-    let lattice = |spacing: f64, u: f64, half: f64| -> Result<Particles, String> {
+    let lattice = |spacing: f64, half: f64| -> Result<Particles, String> {
         let mut p = Particles::default();
         fill_lattice(
             &mut p,
@@ -63,29 +62,19 @@ fn run() -> Result<(), String> {
             [half; 3],
             spacing,
             m,
-            |_| ([0.0; 3], u),
+            |_| ([0.0; 3], 0.0),
         )
         .map_err(|e| e.to_string())?;
         Ok(p)
     };
-    let medium = lattice(dx, 1.5, 1.0)?;
-    let sphere = lattice(dx / contrast.cbrt(), 1.5 / contrast, 0.5)?;
+    let medium = lattice(dx, 1.0)?;
+    let sphere = lattice(dx / contrast.cbrt(), 0.5)?;
     let b = [2f64.sqrt() * theta.sin(), 0.0, 2f64.sqrt() * theta.cos()];
-    let mut p = Particles::default();
-    p.enable_mhd();
-    for (src, inside) in [(&medium, false), (&sphere, true)] {
-        for i in 0..src.len() {
-            let x = [src.pos[0][i], src.pos[1][i], src.pos[2][i]];
-            if (x.iter().map(|c| c * c).sum::<f64>() < radius * radius) != inside {
-                continue;
-            }
-            let id = p.len();
-            p.push(id as u64, m, x, [0.0; 3], src.u[i], src.h[i]);
-            for (component, &b_d) in p.bfield.iter_mut().zip(&b) {
-                component[id] = b_d;
-            }
-        }
-    }
+    let in_sphere = |x: [f64; 3]| x.iter().map(|c| c * c).sum::<f64>() < radius * radius;
+    // u = (3/2) P/ρ: isothermal P = (2/3) u ρ = 1 on both sides
+    let p = combine_regions(&medium, &sphere, in_sphere, |_, inside| {
+        ([0.0; 3], if inside { 1.5 / contrast } else { 1.5 }, b)
+    });
     let mut params = mhd_params(
         "h-contrast-sphere",
         5.0 / 3.0,

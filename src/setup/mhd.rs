@@ -2,7 +2,7 @@
 //! problem is 1D or 2D, as Phantom sets them up. μ0 = 1, so a field of "B/sqrt(4π)" in
 //! Gaussian units is entered as that number.
 
-use super::{adiabatic_params, fill_lattice, shock_tube, Lattice, TubeState};
+use super::{adiabatic_params, combine_regions, fill_lattice, shock_tube, Lattice, TubeState};
 use crate::error::{Error, Result};
 use crate::params::{Domain, Formalism, MhdParams, RunParams};
 use crate::particles::Particles;
@@ -261,27 +261,16 @@ pub fn rotor(
     let disc = fill_slab(lattice, &domain, 0.5 * dx, 10.0, |_| {
         ([0.0; 3], 0.0, [bx, 0.0, 0.0])
     })?;
-    let mut p = Particles::default();
-    p.enable_mhd();
-    for (src, inside) in [(&ambient, false), (&disc, true)] {
-        for i in 0..src.len() {
-            let x = [src.pos[0][i], src.pos[1][i], src.pos[2][i]];
-            let r = x[0].hypot(x[1]);
-            if (r < r0) != inside {
-                continue;
-            }
-            let rho = if inside { 10.0 } else { 1.0 };
-            let v = if inside {
-                [-omega * x[1], omega * x[0], 0.0]
-            } else {
-                [0.0; 3]
-            };
-            let u = 1.0 / ((gamma - 1.0) * rho);
-            let id = p.len() as u64;
-            p.push(id, src.mass[i], x, v, u, src.h[i]);
-            p.bfield[0][id as usize] = bx;
-        }
-    }
+    let in_disc = |x: [f64; 3]| x[0].hypot(x[1]) < r0;
+    let p = combine_regions(&ambient, &disc, in_disc, |x, inside| {
+        let rho = if inside { 10.0 } else { 1.0 };
+        let v = if inside {
+            [-omega * x[1], omega * x[0], 0.0]
+        } else {
+            [0.0; 3]
+        };
+        (v, 1.0 / ((gamma - 1.0) * rho), [bx, 0.0, 0.0])
+    });
     let prm = mhd_params("rotor", gamma, domain, t_end, t_end / 4.0, formalism);
     Ok((p, prm))
 }

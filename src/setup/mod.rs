@@ -191,6 +191,34 @@ pub fn cubic_lattice(
     fill_lattice(p, Lattice::Cubic, lo, hi, dx, m, state)
 }
 
+/// The particles of `outer` outside a region and those of `inner` inside it (`inside(x)`),
+/// each keeping its lattice's mass and h, with (v, u, B) from `state(x, inside)`: a region
+/// of another density on its own lattice (MHD enabled).
+pub fn combine_regions(
+    outer: &Particles,
+    inner: &Particles,
+    inside: impl Fn([f64; 3]) -> bool,
+    state: impl Fn([f64; 3], bool) -> ([f64; 3], f64, [f64; 3]),
+) -> Particles {
+    let mut p = Particles::default();
+    p.enable_mhd();
+    for (src, in_region) in [(outer, false), (inner, true)] {
+        for i in 0..src.len() {
+            let x = [src.pos[0][i], src.pos[1][i], src.pos[2][i]];
+            if inside(x) != in_region {
+                continue;
+            }
+            let (v, u, b) = state(x, in_region);
+            let id = p.len();
+            p.push(id as u64, src.mass[i], x, v, u, src.h[i]);
+            for (component, &b_d) in p.bfield.iter_mut().zip(&b) {
+                component[id] = b_d;
+            }
+        }
+    }
+    p
+}
+
 /// One side of a shock tube.
 #[derive(Clone, Copy, Debug)]
 pub struct TubeState {
