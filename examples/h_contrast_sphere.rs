@@ -14,7 +14,7 @@
 
 use lodestar::params::{Domain, EosKind, Formalism};
 use lodestar::particles::Particles;
-use lodestar::setup::{combine_regions, fill_lattice, mhd::mhd_params, write_setup, Lattice};
+use lodestar::setup::{combine_regions, cubic_lattice, mhd::mhd_params, write_setup};
 use std::path::Path;
 
 fn main() {
@@ -55,15 +55,9 @@ fn run() -> Result<(), String> {
     let (m, radius) = (dx.powi(3), 0.35);
     let lattice = |spacing: f64, half: f64| -> Result<Particles, String> {
         let mut p = Particles::default();
-        fill_lattice(
-            &mut p,
-            Lattice::Cubic,
-            [-half; 3],
-            [half; 3],
-            spacing,
-            m,
-            |_| ([0.0; 3], 0.0),
-        )
+        cubic_lattice(&mut p, [-half; 3], [half; 3], spacing, m, |_| {
+            ([0.0; 3], 0.0)
+        })
         .map_err(|e| e.to_string())?;
         Ok(p)
     };
