@@ -82,13 +82,16 @@ fn time_label(snap: &Snapshot) -> String {
 }
 
 /// Lengths in au and times in years where the run has physical units, else code units.
-fn axes_for(snap: &Snapshot, label: &str, log: bool) -> Axes {
+fn axes_for(snap: &Snapshot, view: View, label: &str, log: bool) -> Axes {
+    const NAMES: [&str; 3] = ["x", "y", "z"];
+    let (across, up) = view.plane();
     let (unit, scale) = if physical(snap) {
         ("au".to_string(), AU_CM / snap.units.udist)
     } else {
         ("code units".to_string(), 1.0)
     };
     Axes {
+        coordinates: (NAMES[across], NAMES[up]),
         unit,
         scale,
         title: format!("{} ({})", snap.problem, time_label(snap)),
@@ -153,7 +156,7 @@ pub fn render_snapshot(
     let (factor, unit) = value_unit(snap, quantity, view);
     img.pixels.iter_mut().for_each(|v| *v *= factor);
     let label = format!("{}{unit}", quantity_label(quantity, view));
-    let axes = axes_for(snap, &label, log);
+    let axes = axes_for(snap, view, &label, log);
     crate::render::write_png(out, &img, &axes)?;
     Ok(held)
 }
@@ -200,7 +203,7 @@ pub fn cylinder(runs: &[PathBuf], times: &[f64], out: &Path) -> Result<Vec<PathB
                 200,
                 200,
             );
-            let mut axes = axes_for(&snap, "density", true);
+            let mut axes = axes_for(&snap, view, "density", true);
             axes.title = format!("{formalism}, t = {:.2}", snap.state.time);
             panels.push((img, axes));
         }
@@ -265,15 +268,25 @@ pub fn collapse(
         ));
     }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    // each run's label and units, from its run.toml
+    // each run's label and units, from its run.toml: its folder's name, or the whole path
+    // where two runs' folders share a name
+    let folder = |dir: &Path| dir.file_name().map(|n| n.to_string_lossy().into_owned());
+    let names_unique = runs.iter().all(|d| {
+        folder(d).is_some() && runs.iter().filter(|e| folder(e) == folder(d)).count() == 1
+    });
     let run_info = |dir: &Path| -> Result<(String, crate::units::Units)> {
         let prm = crate::params::RunParams::load(&dir.join("run.toml"))?;
         let formalism = prm.mhd.map_or("hydro", |m| m.formalism.name());
-        Ok((format!("{} ({formalism})", dir.display()), prm.units))
+        let name = match folder(dir) {
+            Some(name) if names_unique => name,
+            _ => dir.display().to_string(),
+        };
+        Ok((format!("{name} ({formalism})"), prm.units))
     };
     let mut written = Vec::new();
     // maps: rows are runs, columns times
     let mut column = Vec::new();
+    let mut column_y = Vec::new();
     let mut speed = Vec::new();
     let mut last = Vec::new();
     for dir in runs {
@@ -287,6 +300,12 @@ pub fn collapse(
                     RenderQuantity::Density,
                     View::Project { axis: 0 },
                     &mut column,
+                ),
+                // across the plane of a misaligned field (x–z), where along x hides its tilt
+                (
+                    RenderQuantity::Density,
+                    View::Project { axis: 1 },
+                    &mut column_y,
                 ),
                 (
                     RenderQuantity::Speed,
@@ -303,6 +322,7 @@ pub fn collapse(
                 let log = quantity == RenderQuantity::Density;
                 let mut axes = axes_for(
                     &snap,
+                    view,
                     &format!("{}{unit}", quantity_label(quantity, view)),
                     log,
                 );
@@ -317,6 +337,7 @@ pub fn collapse(
     let (cols, rows) = (times_yr.len(), runs.len());
     for (panels, file, log) in [
         (&mut column, "fig3_column_density.png", true),
+        (&mut column_y, "fig3_column_density_y.png", true),
         (&mut speed, "fig7_speed_xz.png", false),
     ] {
         // one colour scale: up to the largest value, four decades deep in log
@@ -374,7 +395,7 @@ pub fn collapse(
     })?;
     written.push(fig4);
     // Fig. 13: sink mass against time
-    let mut masses = Vec::new();
+    let mut masses: Vec<Series> = Vec::new();
     let mut origins = Vec::new();
     for dir in runs {
         let (name, units) = run_info(dir)?;
@@ -402,6 +423,21 @@ pub fn collapse(
             })
             .collect();
         origins.push((name, pts));
+    }
+    // from a little before the first sink forms (the paper's Fig. 13), where one has
+    let first_sink = masses
+        .iter()
+        .filter_map(|(_, pts)| pts.iter().find(|p| p.1 > 0.0).map(|p| p.0))
+        .fold(f64::INFINITY, f64::min);
+    let t_last = masses
+        .iter()
+        .filter_map(|(_, pts)| pts.last().map(|p| p.0))
+        .fold(f64::NEG_INFINITY, f64::max);
+    if first_sink < t_last {
+        let start = first_sink - 0.1 * (t_last - first_sink);
+        for (_, pts) in &mut masses {
+            pts.retain(|p| p.0 >= start);
+        }
     }
     let fig13 = out.join("fig13_sink_mass.png");
     write_figure(&fig13, (900, 520), |root| {

@@ -83,7 +83,7 @@ impl View {
 
     /// The two in-plane axes, z up where it is in the plane (as edge-on maps of a disc are
     /// drawn): x–y looking along z, y–z along x, x–z along y.
-    fn plane(&self) -> (usize, usize) {
+    pub fn plane(&self) -> (usize, usize) {
         match self.axis() {
             0 => (1, 2),
             1 => (0, 2),
@@ -226,9 +226,12 @@ pub fn render(
     }
 }
 
-/// How the axes of a picture are labelled: the length unit's name and its size in code units.
+/// How the axes of a picture are labelled: the coordinates across and up, the length unit's
+/// name and its size in code units.
 #[derive(Clone, Debug)]
 pub struct Axes {
+    /// the horizontal and vertical coordinates (x, y or z)
+    pub coordinates: (&'static str, &'static str),
     pub unit: String,
     pub scale: f64,
     pub title: String,
@@ -305,8 +308,8 @@ where
         .y_labels(6)
         .x_label_formatter(&|v| tick_label(*v, x_step))
         .y_label_formatter(&|v| tick_label(*v, y_step))
-        .x_desc(axes.unit.clone())
-        .y_desc(axes.unit.clone())
+        .x_desc(format!("{} [{}]", axes.coordinates.0, axes.unit))
+        .y_desc(format!("{} [{}]", axes.coordinates.1, axes.unit))
         .draw()
         .map_err(err)?;
     let (dx, dy) = (

@@ -114,7 +114,7 @@ fn collapse_pictures_and_diagnostics_from_a_short_run() {
         &dir.path().join("figs"),
     )
     .unwrap();
-    assert_eq!(figs.len(), 6);
+    assert_eq!(figs.len(), 7);
     for f in figs {
         let bytes = std::fs::read(&f).unwrap();
         assert_eq!(&bytes[1..4], b"PNG", "{}", f.display());
@@ -145,7 +145,7 @@ fn scan_runs_each_angle_and_resumes() {
             lodestar::scan::scan(dir.path(), &thetas, &base, &analyse, &[0.0, 244.0], false)
                 .unwrap();
         assert_eq!(report.runs.len(), 2);
-        assert_eq!(report.figures.len(), 6);
+        assert_eq!(report.figures.len(), 7);
         for (theta, run, row) in &report.runs {
             assert_eq!(run, &lodestar::scan::run_dir(dir.path(), *theta));
             assert!(row.is_some());
