@@ -16,8 +16,7 @@ use crate::tree::{wrap, Tree};
 use bumpalo::collections::Vec as BVec;
 use bumpalo::Bump;
 use lodestar_kernels::gravity::{
-    node_far_field, point_pair, softened_pair, GravityAcc, Moments, NodeSide, SofteningSide,
-    NODE_FIELDS,
+    node_far_field, point_pair, softened_pair, GravityAcc, NodeSide, SofteningSide, NODE_FIELDS,
 };
 use lodestar_kernels::{min_image, Lane};
 use rayon::prelude::*;
@@ -52,10 +51,26 @@ pub fn compute_gravity<L: Lane>(
 ) -> GravityStats {
     tree.refresh_moments(parts);
     let tree = &*tree;
+    let walk: Vec<WalkNode> = tree
+        .nodes
+        .par_iter()
+        .zip(tree.moments())
+        .map(|(n, m)| WalkNode {
+            com: m.com,
+            size: m.size,
+            hmax: n.hmax,
+            start: n.start as u32,
+            end: n.end as u32,
+            next: n.next as u32,
+            leaf: n.leaf,
+        })
+        .collect();
+    let fields: Vec<[f64; NODE_FIELDS]> = tree.moments().par_iter().map(|m| m.fields()).collect();
     let ctx = Ctx {
         parts,
         tree,
-        moments: tree.moments(),
+        walk: &walk,
+        fields: &fields,
         domain,
         prm,
         active,
@@ -66,10 +81,13 @@ pub fn compute_gravity<L: Lane>(
         .collect();
     let groups: Vec<(Vec<GravityAcc<f64>>, GravityStats)> = walkers
         .par_iter()
-        .map_init(Bump::new, |bump, &g| {
-            bump.reset();
-            gravity_group::<L>(bump, &ctx, g)
-        })
+        .map_init(
+            || (Bump::new(), SourceCounts::default()),
+            |(bump, counts), &g| {
+                bump.reset();
+                gravity_group::<L>(bump, counts, &ctx, g)
+            },
+        )
         .collect();
     let mut stats = GravityStats::default();
     for (&g, (out, s)) in walkers.iter().zip(groups) {
@@ -110,10 +128,33 @@ fn walk_groups(tree: &Tree) -> Vec<usize> {
     out
 }
 
+/// What the walk reads of a node, in one cache line: the tree's nodes and multipoles hold
+/// four times as much. Particle indices in u32, as in any run that fits in memory.
+struct WalkNode {
+    com: [f64; 3],
+    size: f64,
+    hmax: f64,
+    start: u32,
+    end: u32,
+    next: u32,
+    leaf: bool,
+}
+
+/// How many sources the last group of a task had: the next one's vectors start with
+/// room for as many, rather than growing (and copying) from empty.
+#[derive(Clone, Copy, Default)]
+struct SourceCounts {
+    direct: usize,
+    points: usize,
+    nodes: usize,
+}
+
 struct Ctx<'a> {
     parts: &'a Particles,
     tree: &'a Tree,
-    moments: &'a [Moments],
+    walk: &'a [WalkNode],
+    /// every node's [`lodestar_kernels::gravity::Moments::fields`]
+    fields: &'a [[f64; NODE_FIELDS]],
     domain: &'a Domain,
     prm: &'a GravityParams,
     /// only these particles of a walked group are evaluated (the walk's sources serve them
@@ -147,13 +188,15 @@ fn softening_side(parts: &Particles, j: usize) -> SofteningSide<f64> {
 
 fn gravity_group<L: Lane>(
     bump: &Bump,
+    counts: &mut SourceCounts,
     ctx: &Ctx,
     group: usize,
 ) -> (Vec<GravityAcc<f64>>, GravityStats) {
     let Ctx {
         parts,
         tree,
-        moments,
+        walk,
+        fields,
         domain,
         prm,
         ..
@@ -162,16 +205,18 @@ fn gravity_group<L: Lane>(
     let (gc, gh) = (g.centre(), g.half());
     let size = domain.size();
     let periodic = wraps(domain, prm);
+    let room = |n: usize| n + L::WIDTH;
+    let (direct, points, nodes) = (room(counts.direct), room(counts.points), room(counts.nodes));
     let mut src = Sources {
-        pos: std::array::from_fn(|_| BVec::new_in(bump)),
-        mass: BVec::new_in(bump),
-        h_inv: BVec::new_in(bump),
-        zeta_omega: BVec::new_in(bump),
-        point_pos: std::array::from_fn(|_| BVec::new_in(bump)),
-        point_mass: BVec::new_in(bump),
-        node_pos: std::array::from_fn(|_| BVec::new_in(bump)),
-        node_index: BVec::new_in(bump),
-        node_fields: std::array::from_fn(|_| BVec::new_in(bump)),
+        pos: std::array::from_fn(|_| BVec::with_capacity_in(direct, bump)),
+        mass: BVec::with_capacity_in(direct, bump),
+        h_inv: BVec::with_capacity_in(direct, bump),
+        zeta_omega: BVec::with_capacity_in(direct, bump),
+        point_pos: std::array::from_fn(|_| BVec::with_capacity_in(points, bump)),
+        point_mass: BVec::with_capacity_in(points, bump),
+        node_pos: std::array::from_fn(|_| BVec::with_capacity_in(nodes, bump)),
+        node_index: BVec::with_capacity_in(nodes, bump),
+        node_fields: std::array::from_fn(|_| BVec::with_capacity_in(nodes, bump)),
     };
     // a source position relative to the group centre (nearest image when wrapping), its
     // squared distance from the group box, and whether everything within `extent` of it
@@ -188,26 +233,26 @@ fn gravity_group<L: Lane>(
     let one_image = |rel: &[f64; 3], extent: f64| {
         !periodic || (0..3).all(|d| rel[d].abs() + extent + gh[d] < 0.5 * size[d])
     };
+    let (g_start, g_end) = (g.start as u32, g.end as u32);
     let mut node = 0;
-    while node < tree.nodes.len() {
-        let n = &tree.nodes[node];
-        let m = &moments[node];
-        let rel = relative(m.com);
+    while node < walk.len() {
+        let n = &walk[node];
+        let rel = relative(n.com);
         // distance from the node's centre of mass to the nearest point of the group box
         let d_min = gap2(&rel).sqrt();
-        let contains_group = n.start < g.end && g.start < n.end;
+        let contains_group = n.start < g_end && g_start < n.end;
         let far = !contains_group
-            && one_image(&rel, m.size)
-            && m.size < prm.theta * d_min
-            && d_min >= m.size + 2.0 * g.hmax.max(n.hmax);
+            && one_image(&rel, n.size)
+            && n.size < prm.theta * d_min
+            && d_min >= n.size + 2.0 * g.hmax.max(n.hmax);
         if far {
             for d in 0..3 {
                 src.node_pos[d].push(rel[d]);
             }
             src.node_index.push(node);
-            node = n.next;
+            node = n.next as usize;
         } else if n.leaf {
-            for j in n.start..n.end {
+            for j in n.start as usize..n.end as usize {
                 let rel = relative([parts.pos[0][j], parts.pos[1][j], parts.pos[2][j]]);
                 if one_image(&rel, 0.0) && gap2(&rel) >= (2.0 * g.hmax.max(parts.h[j])).powi(2) {
                     for d in 0..3 {
@@ -224,11 +269,16 @@ fn gravity_group<L: Lane>(
                     src.zeta_omega.push(side.zeta_omega);
                 }
             }
-            node = n.next;
+            node = n.next as usize;
         } else {
             node += 1;
         }
     }
+    *counts = SourceCounts {
+        direct: src.mass.len(),
+        points: src.point_mass.len(),
+        nodes: src.node_index.len(),
+    };
     while !src.mass.len().is_multiple_of(L::WIDTH) {
         for d in 0..3 {
             src.pos[d].push(FAR);
@@ -244,7 +294,7 @@ fn gravity_group<L: Lane>(
         src.point_mass.push(0.0);
     }
     for &n in &src.node_index {
-        for (field, value) in src.node_fields.iter_mut().zip(moments[n].fields()) {
+        for (field, &value) in src.node_fields.iter_mut().zip(&fields[n]) {
             field.push(value);
         }
     }
