@@ -5,10 +5,11 @@
 //! pair can overlap in the softening (sphNG's criterion, spec §8); otherwise it is opened,
 //! and the particles of opened leaves are summed directly: with the softened kernel if they
 //! may lie within 2 max(h_a, h_b) of a point of the box, as point masses if not (the
-//! softened kernel is Newtonian there). The box is always the whole node's, whichever of
-//! its particles are active, so that a particle's gravity does not depend on which others
-//! are. With θ = 0 every pair is direct, which is the direct sum. Gather form: results do
-//! not depend on the thread count.
+//! softened kernel is Newtonian there); each particle takes those of the first kind that
+//! lie beyond 2 max(h_a, h_b) of itself as point masses too. The box is always the whole
+//! node's, whichever of its particles are active, so that a particle's gravity does not
+//! depend on which others are. With θ = 0 every pair is direct, which is the direct sum.
+//! Gather form: results do not depend on the thread count.
 
 use crate::params::{Domain, GravityBoundary, GravityParams};
 use crate::particles::{Active, Particles};
@@ -18,6 +19,7 @@ use bumpalo::Bump;
 use lodestar_kernels::gravity::{
     node_far_field, point_pair, softened_pair, GravityAcc, NodeSide, SofteningSide, NODE_FIELDS,
 };
+use lodestar_kernels::hydro::dot;
 use lodestar_kernels::{min_image, Lane};
 use rayon::prelude::*;
 
@@ -27,9 +29,11 @@ const FAR: f64 = 1e30;
 /// Counts of one gravity pass.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct GravityStats {
-    /// softened pair lanes evaluated (padding included)
+    /// softened pair lanes evaluated (padding included): the direct sources within
+    /// 2 max(h_a, h_b) of each target
     pub pairs: u64,
-    /// point-mass (Newtonian) pair lanes evaluated
+    /// point-mass (Newtonian) pair lanes evaluated: every direct source (masked where the
+    /// softened pair takes it) and the point masses of the walk
     pub points: u64,
     /// node lanes evaluated
     pub nodes: u64,
@@ -279,7 +283,10 @@ fn gravity_group<L: Lane>(
         points: src.point_mass.len(),
         nodes: src.node_index.len(),
     };
-    while !src.mass.len().is_multiple_of(L::WIDTH) {
+    // padding to whole batches, then one batch more: the massless slot that pads each
+    // particle's list of softened pairs
+    let n_direct = src.mass.len().next_multiple_of(L::WIDTH);
+    while src.mass.len() < n_direct + L::WIDTH {
         for d in 0..3 {
             src.pos[d].push(FAR);
         }
@@ -287,6 +294,9 @@ fn gravity_group<L: Lane>(
         src.h_inv.push(1.0);
         src.zeta_omega.push(0.0);
     }
+    let sentinel = (src.mass.len() - 1) as u32;
+    let mut softened = BVec::with_capacity_in(n_direct + L::WIDTH, bump);
+    softened.resize(n_direct + L::WIDTH, 0u32);
     while !src.point_mass.len().is_multiple_of(L::WIDTH) {
         for d in 0..3 {
             src.point_pos[d].push(FAR);
@@ -307,6 +317,7 @@ fn gravity_group<L: Lane>(
         }
     }
     let periods = crate::tree::periods(domain, periodic);
+    let mut softened_lanes = 0u64;
     let out = (g.start..g.end)
         .map(|i| {
             if !ctx.active.has(i) {
@@ -321,15 +332,36 @@ fn gravity_group<L: Lane>(
                 zeta_omega: L::splat(a_one.zeta_omega),
             };
             let mut acc = GravityAcc::<L>::default();
-            for c in (0..src.mass.len()).step_by(L::WIDTH) {
-                let d = std::array::from_fn(|k| {
+            // the direct sources near the group: those beyond 2 max(h_a, h_b) of a (q > 2 on
+            // both sides) are point masses, the others are listed for the softened pair
+            let (four, zero) = (L::splat(4.0), L::splat(0.0));
+            let h2_inv_a = a.h_inv * a.h_inv;
+            let mut n_softened = 0;
+            for c in (0..n_direct).step_by(L::WIDTH) {
+                let d: [L; 3] = std::array::from_fn(|k| {
                     min_image(xa_l[k] - L::load(&src.pos[k], c), periods[k])
                 });
+                let r2 = dot(d, d);
+                let h_inv_b = L::load(&src.h_inv, c);
+                let far = L::and((r2 * h2_inv_a).gt(four), (r2 * h_inv_b * h_inv_b).gt(four));
+                let mb = L::load(&src.mass, c);
+                point_pair(d, L::select(far, mb, zero), &mut acc);
+                let near = !L::bitmask(far) & ((1u32 << L::WIDTH) - 1);
+                n_softened += L::compact(near, c as u32, &mut softened[n_softened..]);
+            }
+            let padded = n_softened.next_multiple_of(L::WIDTH);
+            softened[n_softened..padded].fill(sentinel);
+            softened_lanes += padded as u64;
+            for c in (0..padded).step_by(L::WIDTH) {
+                let slots = &softened[c..];
+                let d = std::array::from_fn(|k| {
+                    min_image(xa_l[k] - L::gather(&src.pos[k], slots), periods[k])
+                });
                 let b = SofteningSide {
-                    h_inv: L::load(&src.h_inv, c),
-                    zeta_omega: L::load(&src.zeta_omega, c),
+                    h_inv: L::gather(&src.h_inv, slots),
+                    zeta_omega: L::gather(&src.zeta_omega, slots),
                 };
-                softened_pair(d, L::load(&src.mass, c), &a, &b, &mut acc);
+                softened_pair(d, L::gather(&src.mass, slots), &a, &b, &mut acc);
             }
             for c in (0..src.point_mass.len()).step_by(L::WIDTH) {
                 let d = std::array::from_fn(|k| {
@@ -353,8 +385,8 @@ fn gravity_group<L: Lane>(
         .collect();
     let count = (g.start..g.end).filter(|&i| ctx.active.has(i)).count() as u64;
     let stats = GravityStats {
-        pairs: count * src.mass.len() as u64,
-        points: count * src.point_mass.len() as u64,
+        pairs: softened_lanes,
+        points: count * (n_direct + src.point_mass.len()) as u64,
         nodes: count * src.node_pos[0].len() as u64,
     };
     (out, stats)
