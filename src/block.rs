@@ -581,6 +581,14 @@ impl Simulation {
     }
 }
 
+/// The neighbours of a group's particles that end a step, in one allocation per group:
+/// particle `a` of `owners` has `near[range]`.
+#[derive(Default)]
+struct GroupNeighbours {
+    owners: Vec<(usize, std::ops::Range<usize>)>,
+    near: Vec<usize>,
+}
+
 /// Passes of the limiter at most per tick: a chain of particles ending together can need
 /// more than one to settle.
 const LIMITER_PASSES: usize = 4;
@@ -588,8 +596,8 @@ const LIMITER_PASSES: usize = 4;
 /// The neighbour limiter: every particle that ended a step takes a bin no more than
 /// [`LIMITER_BINS`] longer than any neighbour's (r < 2 max(h_a, h_b)), and wakes every
 /// neighbour whose step is more than that longer than its own. The neighbours come from the
-/// density pass's candidate lists of the tick (a fresh walk where it dropped them). Gather per group, merged in
-/// group order, so the outcome does not depend on the thread count.
+/// density pass's candidate lists of the tick (a fresh walk where it dropped them). Gather
+/// per group, merged in group order, so the outcome does not depend on the thread count.
 fn limit_steps(
     tree: &Tree,
     p: &Particles,
@@ -632,45 +640,51 @@ fn limit_steps(
         })
         .collect();
     // the neighbours of every particle that ends a step, per group
-    let neighbours: Vec<Vec<(usize, Vec<usize>)>> = tree
+    let neighbours: Vec<GroupNeighbours> = tree
         .groups
         .par_iter()
         .zip(&lists)
         .map_init(Bump::new, |bump, (&g, list)| {
+            let mut out = GroupNeighbours::default();
             let Some(list) = list else {
-                return Vec::new();
+                return out;
             };
             bump.reset();
             let node = &tree.nodes[g];
             let cands = Candidates::build(bump, list, tree, p, domain, g);
             let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
             let mut reached = Reached::new_in(bump, &cands);
-            (node.start..node.end)
-                .filter(|&a| ends[a])
-                .map(|a| {
-                    let xa = cands.relative(p, domain, a);
-                    cands.reach::<Simd>(xa, p.h[a], Reach::Mutual, &periods, &mut reached);
-                    (a, reached.indices(&cands).collect())
-                })
-                .collect()
+            for a in (node.start..node.end).filter(|&a| ends[a]) {
+                let xa = cands.relative(p, domain, a);
+                cands.reach::<Simd>(xa, p.h[a], Reach::Mutual, &periods, &mut reached);
+                let start = out.near.len();
+                out.near.extend(reached.indices(&cands));
+                out.owners.push((a, start..out.near.len()));
+            }
+            out
         })
         .collect();
+    let each = || {
+        neighbours
+            .iter()
+            .flat_map(|g| g.owners.iter().map(|(a, r)| (*a, &g.near[r.clone()])))
+    };
     // caps to a fixed point (a chain of particles ending together can need several passes)
     for _ in 0..LIMITER_PASSES {
         let mut changed = false;
-        for (a, near) in neighbours.iter().flatten() {
+        for (a, near) in each() {
             let deepest = near.iter().map(|&b| phase[b].bin).max().unwrap_or(0);
-            let bin = phase[*a].bin.max(deepest.saturating_sub(LIMITER_BINS));
-            changed |= bin != phase[*a].bin;
-            phase[*a].bin = bin;
+            let bin = phase[a].bin.max(deepest.saturating_sub(LIMITER_BINS));
+            changed |= bin != phase[a].bin;
+            phase[a].bin = bin;
         }
         if !changed {
             break;
         }
     }
-    for (a, near) in neighbours.iter().flatten() {
+    for (a, near) in each() {
         for &b in near {
-            let target = phase[*a].bin.saturating_sub(LIMITER_BINS);
+            let target = phase[a].bin.saturating_sub(LIMITER_BINS);
             if !all_ends[b] && phase[b].bin < target {
                 // the first tick after this one on the target bin's grid, if the step of b
                 // does not end by then anyway
