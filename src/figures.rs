@@ -250,11 +250,11 @@ fn median_log(img: &Image) -> Option<f64> {
 }
 
 /// The paper's collapse figures from runs of `setup collapse` (one per angle or formalism),
-/// at `times_yr`: column density seen edge-on (along x, Figs 3, 5, 6), a cross-section of
-/// the speed in the x–z plane (Figs 7, 8), v_z against z (Fig. 4) at the last time, sink
-/// mass against time (Fig. 13), where the sink's accreted gas came from over its first
-/// `accretion_years` (Fig. 14), and energy and momentum against time (Fig. 2). Frames are
-/// ±`half_width_au`. Returns the PNGs written.
+/// at `times_yr`: column density seen edge-on (along x and along y, Figs 3, 5, 6), a
+/// cross-section of the speed in the x–z plane (Figs 7, 8), v_z against z (Fig. 4) at the
+/// last time, sink mass against time from just before the first sink (Fig. 13), where the
+/// sink's accreted gas came from over its first `accretion_years` (Fig. 14), and energy and
+/// momentum against time (Fig. 2). Frames are ±`half_width_au`. Returns the PNGs written.
 pub fn collapse(
     runs: &[PathBuf],
     times_yr: &[f64],
