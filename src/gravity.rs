@@ -17,7 +17,8 @@ use crate::tree::{wrap, Tree};
 use bumpalo::collections::Vec as BVec;
 use bumpalo::Bump;
 use lodestar_kernels::gravity::{
-    node_far_field, point_pair, softened_pair, GravityAcc, NodeSide, SofteningSide, NODE_FIELDS,
+    beyond_softening, node_far_field, point_pair, softened_pair, GravityAcc, NodeSide,
+    SofteningSide, NODE_FIELDS,
 };
 use lodestar_kernels::hydro::dot;
 use lodestar_kernels::{min_image, Lane};
@@ -334,7 +335,7 @@ fn gravity_group<L: Lane>(
             let mut acc = GravityAcc::<L>::default();
             // the direct sources near the group: those beyond 2 max(h_a, h_b) of a (q > 2 on
             // both sides) are point masses, the others are listed for the softened pair
-            let (four, zero) = (L::splat(4.0), L::splat(0.0));
+            let zero = L::splat(0.0);
             let h2_inv_a = a.h_inv * a.h_inv;
             let mut n_softened = 0;
             for c in (0..n_direct).step_by(L::WIDTH) {
@@ -342,8 +343,7 @@ fn gravity_group<L: Lane>(
                     min_image(xa_l[k] - L::load(&src.pos[k], c), periods[k])
                 });
                 let r2 = dot(d, d);
-                let h_inv_b = L::load(&src.h_inv, c);
-                let far = L::and((r2 * h2_inv_a).gt(four), (r2 * h_inv_b * h_inv_b).gt(four));
+                let far = beyond_softening(r2, h2_inv_a, L::load(&src.h_inv, c));
                 let mb = L::load(&src.mass, c);
                 point_pair(d, L::select(far, mb, zero), &mut acc);
                 let near = !L::bitmask(far) & ((1u32 << L::WIDTH) - 1);

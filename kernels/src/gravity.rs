@@ -72,6 +72,15 @@ pub fn softened_pair<L: Lane>(
     acc.phi += half * mb * (phi_a * a.h_inv + phi_b * b.h_inv);
 }
 
+/// The lanes of a batch whose pair lies beyond both softening lengths' support, q > 2 on
+/// either side (r² h_a⁻² > 4 and r² h_b⁻² > 4), where [`softened_pair`] is [`point_pair`].
+/// Takes h_a⁻² (the target's, formed once) and h_b⁻¹.
+#[inline(always)]
+pub fn beyond_softening<L: Lane>(r2: L, h2_inv_a: L, h_inv_b: L) -> L::Mask {
+    let four = L::splat(4.0);
+    L::and((r2 * h2_inv_a).gt(four), (r2 * h_inv_b * h_inv_b).gt(four))
+}
+
 /// Adds the Newtonian gravity of a batch of point masses at separations d = r_a − r_b:
 /// dv_a/dt = −Σ_b m_b r̂/r², Φ_a = −Σ_b m_b/r. This is [`softened_pair`] wherever
 /// r ≥ 2 max(h_a, h_b) (both kernel terms vanish there, spec §8), for sources the walk
