@@ -189,6 +189,8 @@ pub struct GravityTiming {
     pub pairs_per_particle: f64,
     pub points_per_particle: f64,
     pub nodes_per_particle: f64,
+    /// nodes expanded about a walk's centre, per walk
+    pub expanded_per_walk: f64,
 }
 
 /// Times the gravity pass on random uniform spheres of each size in `ns` (medians of
@@ -225,6 +227,7 @@ pub fn gravity(ns: &[usize], repeats: usize) -> Result<Vec<GravityTiming>> {
             pairs_per_particle: stats.pairs as f64 / n as f64,
             points_per_particle: stats.points as f64 / n as f64,
             nodes_per_particle: stats.nodes as f64 / n as f64,
+            expanded_per_walk: stats.expanded as f64 / stats.walks.max(1) as f64,
         });
     }
     Ok(out)
@@ -237,11 +240,11 @@ pub fn render_gravity(rows: &[GravityTiming]) -> String {
         "tree gravity (θ = 0.5, octupole, random uniform sphere): {threads} threads, {}\n",
         cpu_model()
     );
-    s += "         N    tree [s]   µs/particle   / log2 N   direct [s] (extrapolated)   speed-up   softened pairs, point pairs, nodes per particle\n";
+    s += "         N    tree [s]   µs/particle   / log2 N   direct [s] (extrapolated)   speed-up   softened pairs, point pairs, nodes per particle; nodes expanded per walk\n";
     for r in rows {
         let per = 1e6 * r.tree_s / r.n as f64;
         s += &format!(
-            "{:>10} {:>11.4} {:>13.3} {:>10.4} {:>12.3} ({} targets) {:>10.1}   {:.0}, {:.0}, {:.0}\n",
+            "{:>10} {:>11.4} {:>13.3} {:>10.4} {:>12.3} ({} targets) {:>10.1}   {:.0}, {:.0}, {:.0}; {:.0}\n",
             r.n,
             r.tree_s,
             per,
@@ -251,7 +254,8 @@ pub fn render_gravity(rows: &[GravityTiming]) -> String {
             r.direct_s / r.tree_s,
             r.pairs_per_particle,
             r.points_per_particle,
-            r.nodes_per_particle
+            r.nodes_per_particle,
+            r.expanded_per_walk
         );
     }
     for r in rows {

@@ -6,7 +6,10 @@
 //! and the particles of opened leaves are summed directly: with the softened kernel if they
 //! may lie within 2 max(h_a, h_b) of a point of the box, as point masses if not (the
 //! softened kernel is Newtonian there); each particle takes those of the first kind that
-//! lie beyond 2 max(h_a, h_b) of itself as point masses too. The box is always the whole
+//! lie beyond 2 max(h_a, h_b) of itself as point masses too. Accepted nodes more than
+//! 1/`gravity.expansion` walk radii away are not summed for each particle: their field is
+//! expanded about the walk's centre once, to third order in the offset, and each particle
+//! evaluates the series. The box is always the whole
 //! node's, whichever of its particles are active, so that a particle's gravity does not
 //! depend on which others are. With θ = 0 every pair is direct, which is the direct sum.
 //! Gather form: results do not depend on the thread count.
@@ -17,8 +20,8 @@ use crate::tree::{wrap, Tree};
 use bumpalo::collections::Vec as BVec;
 use bumpalo::Bump;
 use lodestar_kernels::gravity::{
-    beyond_softening, node_far_field, point_pair, softened_pair, GravityAcc, NodeSide,
-    SofteningSide, NODE_FIELDS,
+    beyond_softening, node_expansion, node_far_field, point_pair, softened_pair, GravityAcc,
+    LocalExpansion, NodeSide, SofteningSide, NODE_FIELDS,
 };
 use lodestar_kernels::hydro::dot;
 use lodestar_kernels::{min_image, Lane};
@@ -36,8 +39,12 @@ pub struct GravityStats {
     /// point-mass (Newtonian) pair lanes evaluated: every direct source (masked where the
     /// softened pair takes it) and the point masses of the walk
     pub points: u64,
-    /// node lanes evaluated
+    /// node lanes evaluated for each target
     pub nodes: u64,
+    /// node lanes expanded about a walk's centre, once for all its targets
+    pub expanded: u64,
+    /// walks (groups with an active particle)
+    pub walks: u64,
 }
 
 /// Whether separations wrap (periodic box with minimum image).
@@ -99,6 +106,8 @@ pub fn compute_gravity<L: Lane>(
         stats.pairs += s.pairs;
         stats.points += s.points;
         stats.nodes += s.nodes;
+        stats.expanded += s.expanded;
+        stats.walks += s.walks;
         let node = &tree.nodes[g];
         for (i, o) in (node.start..node.end).zip(out) {
             if !active.has(i) {
@@ -152,6 +161,7 @@ struct SourceCounts {
     direct: usize,
     points: usize,
     nodes: usize,
+    expanded: usize,
 }
 
 struct Ctx<'a> {
@@ -177,10 +187,59 @@ struct Sources<'b> {
     /// direct particles beyond 2 max(h) of every target: point masses
     point_pos: [BVec<'b, f64>; 3],
     point_mass: BVec<'b, f64>,
-    node_pos: [BVec<'b, f64>; 3],
-    /// the accepted nodes (unpadded), and their [`Moments::fields`] once the walk is done
-    node_index: BVec<'b, usize>,
-    node_fields: [BVec<'b, f64>; NODE_FIELDS],
+    /// accepted nodes summed for each target
+    nodes: NodeList<'b>,
+    /// accepted nodes far enough for the expansion about the group centre
+    expanded: NodeList<'b>,
+}
+
+/// Accepted nodes, SoA: positions relative to the group centre, and the nodes'
+/// [`lodestar_kernels::gravity::Moments::fields`] once the walk is done.
+struct NodeList<'b> {
+    pos: [BVec<'b, f64>; 3],
+    /// the nodes (unpadded)
+    index: BVec<'b, usize>,
+    fields: [BVec<'b, f64>; NODE_FIELDS],
+}
+
+impl<'b> NodeList<'b> {
+    fn with_capacity_in(n: usize, bump: &'b Bump) -> Self {
+        NodeList {
+            pos: std::array::from_fn(|_| BVec::with_capacity_in(n, bump)),
+            index: BVec::with_capacity_in(n, bump),
+            fields: std::array::from_fn(|_| BVec::with_capacity_in(n, bump)),
+        }
+    }
+
+    fn push(&mut self, rel: [f64; 3], node: usize) {
+        for d in 0..3 {
+            self.pos[d].push(rel[d]);
+        }
+        self.index.push(node);
+    }
+
+    /// Fills in the nodes' fields and pads to whole batches of massless nodes far away.
+    fn finish<L: Lane>(&mut self, fields: &[[f64; NODE_FIELDS]]) {
+        for &n in &self.index {
+            for (field, &value) in self.fields.iter_mut().zip(&fields[n]) {
+                field.push(value);
+            }
+        }
+        while !self.pos[0].len().is_multiple_of(L::WIDTH) {
+            for d in 0..3 {
+                self.pos[d].push(FAR);
+            }
+            for field in &mut self.fields {
+                field.push(0.0);
+            }
+        }
+    }
+
+    /// Batch c's nodes.
+    #[inline(always)]
+    fn node<L: Lane>(&self, c: usize) -> NodeSide<L> {
+        NodeSide::from_fields(std::array::from_fn(|k| L::load(&self.fields[k], c)))
+    }
 }
 
 /// Particle j's side of a softened pair: 1/h and the grad-h factor ζ/Ω.
@@ -211,7 +270,7 @@ fn gravity_group<L: Lane>(
     let size = domain.size();
     let periodic = wraps(domain, prm);
     let room = |n: usize| n + L::WIDTH;
-    let (direct, points, nodes) = (room(counts.direct), room(counts.points), room(counts.nodes));
+    let (direct, points) = (room(counts.direct), room(counts.points));
     let mut src = Sources {
         pos: std::array::from_fn(|_| BVec::with_capacity_in(direct, bump)),
         mass: BVec::with_capacity_in(direct, bump),
@@ -219,10 +278,11 @@ fn gravity_group<L: Lane>(
         zeta_omega: BVec::with_capacity_in(direct, bump),
         point_pos: std::array::from_fn(|_| BVec::with_capacity_in(points, bump)),
         point_mass: BVec::with_capacity_in(points, bump),
-        node_pos: std::array::from_fn(|_| BVec::with_capacity_in(nodes, bump)),
-        node_index: BVec::with_capacity_in(nodes, bump),
-        node_fields: std::array::from_fn(|_| BVec::with_capacity_in(nodes, bump)),
+        nodes: NodeList::with_capacity_in(room(counts.nodes), bump),
+        expanded: NodeList::with_capacity_in(room(counts.expanded), bump),
     };
+    // the group's particles lie within this distance of its centre
+    let group_radius = dot(gh, gh).sqrt();
     // a source position relative to the group centre (nearest image when wrapping), its
     // squared distance from the group box, and whether everything within `extent` of it
     // has that same image as nearest from every point of the box (with the minimum image,
@@ -251,10 +311,11 @@ fn gravity_group<L: Lane>(
             && n.size < prm.theta * d_min
             && d_min >= n.size + 2.0 * g.hmax.max(n.hmax);
         if far {
-            for d in 0..3 {
-                src.node_pos[d].push(rel[d]);
+            if group_radius < prm.expansion * dot(rel, rel).sqrt() {
+                src.expanded.push(rel, node);
+            } else {
+                src.nodes.push(rel, node);
             }
-            src.node_index.push(node);
             node = n.next as usize;
         } else if n.leaf {
             for j in n.start as usize..n.end as usize {
@@ -282,7 +343,8 @@ fn gravity_group<L: Lane>(
     *counts = SourceCounts {
         direct: src.mass.len(),
         points: src.point_mass.len(),
-        nodes: src.node_index.len(),
+        nodes: src.nodes.index.len(),
+        expanded: src.expanded.index.len(),
     };
     // padding to whole batches, then one batch more: the massless slot that pads each
     // particle's list of softened pairs
@@ -304,19 +366,15 @@ fn gravity_group<L: Lane>(
         }
         src.point_mass.push(0.0);
     }
-    for &n in &src.node_index {
-        for (field, &value) in src.node_fields.iter_mut().zip(&fields[n]) {
-            field.push(value);
-        }
+    src.nodes.finish::<L>(fields);
+    src.expanded.finish::<L>(fields);
+    // the far nodes' field about the group centre, at separations centre − centre of mass
+    let mut expansion = LocalExpansion::<L>::default();
+    for c in (0..src.expanded.pos[0].len()).step_by(L::WIDTH) {
+        let d = std::array::from_fn(|k| -L::load(&src.expanded.pos[k], c));
+        node_expansion(d, &src.expanded.node::<L>(c), &mut expansion);
     }
-    while !src.node_pos[0].len().is_multiple_of(L::WIDTH) {
-        for d in 0..3 {
-            src.node_pos[d].push(FAR);
-        }
-        for field in &mut src.node_fields {
-            field.push(0.0);
-        }
-    }
+    let expansion = expansion.sum();
     let periods = crate::tree::periods(domain, periodic);
     let mut softened_lanes = 0u64;
     let out = (g.start..g.end)
@@ -369,17 +427,16 @@ fn gravity_group<L: Lane>(
                 });
                 point_pair(d, L::load(&src.point_mass, c), &mut acc);
             }
-            for c in (0..src.node_pos[0].len()).step_by(L::WIDTH) {
+            for c in (0..src.nodes.pos[0].len()).step_by(L::WIDTH) {
                 let d = std::array::from_fn(|k| {
-                    min_image(xa_l[k] - L::load(&src.node_pos[k], c), periods[k])
+                    min_image(xa_l[k] - L::load(&src.nodes.pos[k], c), periods[k])
                 });
-                let n =
-                    NodeSide::from_fields(std::array::from_fn(|k| L::load(&src.node_fields[k], c)));
-                node_far_field(d, &n, &mut acc);
+                node_far_field(d, &src.nodes.node::<L>(c), &mut acc);
             }
+            let expanded = expansion.at(xa);
             GravityAcc {
-                acc: acc.acc.map(|x| x.sum()),
-                phi: acc.phi.sum(),
+                acc: std::array::from_fn(|k| acc.acc[k].sum() + expanded.acc[k]),
+                phi: acc.phi.sum() + expanded.phi,
             }
         })
         .collect();
@@ -387,7 +444,9 @@ fn gravity_group<L: Lane>(
     let stats = GravityStats {
         pairs: softened_lanes,
         points: count * (n_direct + src.point_mass.len()) as u64,
-        nodes: count * src.node_pos[0].len() as u64,
+        nodes: count * src.nodes.pos[0].len() as u64,
+        expanded: src.expanded.pos[0].len() as u64,
+        walks: 1,
     };
     (out, stats)
 }

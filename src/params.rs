@@ -192,6 +192,15 @@ pub struct GravityParams {
     /// tree opening angle θ: a node of size s at distance d is opened when s/d > θ (sphNG 0.5)
     pub theta: f64,
     pub boundary: GravityBoundary,
+    /// an accepted node's field is expanded about the centre of the walk (once for all its
+    /// particles, to third order) when the walk's radius is below `expansion` times the
+    /// node's distance; 0 sums every node for each particle
+    #[serde(default = "default_expansion")]
+    pub expansion: f64,
+}
+
+fn default_expansion() -> f64 {
+    GravityParams::default().expansion
 }
 
 impl Default for GravityParams {
@@ -199,6 +208,7 @@ impl Default for GravityParams {
         GravityParams {
             theta: 0.5,
             boundary: GravityBoundary::MinimumImage,
+            expansion: 0.3,
         }
     }
 }
@@ -377,6 +387,7 @@ impl RunParams {
         }
         if let Some(g) = &self.gravity {
             range("gravity.theta", g.theta, 0.0, 2.0)?;
+            range("gravity.expansion", g.expansion, 0.0, 1.0)?;
         }
         if let Some(s) = &self.sinks {
             positive("sinks.rho_crit", s.rho_crit, false)?;

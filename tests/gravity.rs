@@ -2,13 +2,22 @@
 //! the energy they must conserve.
 #![allow(clippy::needless_range_loop)]
 
-use lodestar::params::GravityBoundary;
+use lodestar::params::{GravityBoundary, GravityParams};
 use lodestar::simulation::Simulation;
 use lodestar::snapshot::IntegratorState;
 use lodestar::validate::gravity::{g1_sphere, tree_errors, tree_gravity};
 
 /// G1's sphere is in open space, where the boundary rule does not matter.
 const OPEN: GravityBoundary = GravityBoundary::MinimumImage;
+
+/// The default gravity at opening angle θ with `boundary`.
+fn prm(theta: f64, boundary: GravityBoundary) -> GravityParams {
+    GravityParams {
+        theta,
+        boundary,
+        ..GravityParams::default()
+    }
+}
 
 fn norm(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
@@ -18,13 +27,13 @@ fn norm(a: [f64; 3]) -> f64 {
 fn g1_tree_matches_direct_sum_at_1000_particles() {
     let mut sim = g1_sphere(1000, 1e-4).unwrap();
     let all: Vec<usize> = (0..sim.parts.len()).collect();
-    let e0 = tree_errors(&mut sim, 0.0, OPEN, &all);
+    let e0 = tree_errors(&mut sim, &prm(0.0, OPEN), &all);
     println!("theta 0: {e0:?}");
     assert!(
         e0.max < 1e-12 && e0.potential < 1e-12,
         "θ = 0 must be the direct sum"
     );
-    let e = tree_errors(&mut sim, 0.5, OPEN, &all);
+    let e = tree_errors(&mut sim, &prm(0.5, OPEN), &all);
     println!("theta 0.5: {e:?}");
     assert!(
         e.max <= 1e-2,
@@ -42,7 +51,7 @@ fn g1_tree_matches_direct_sum_at_1000_particles() {
         e.potential
     );
     // total potential near −(3/5) GM²/R (Phantom allows 3.6e-2 at N = 1000)
-    let (_, phi) = tree_gravity(&mut sim, 0.5, OPEN);
+    let (_, phi) = tree_gravity(&mut sim, &prm(0.5, OPEN));
     let p = &sim.parts;
     let egrav: f64 = 0.5 * (0..p.len()).map(|i| p.mass[i] * phi[i]).sum::<f64>();
     println!("E_grav = {egrav:.5}");
@@ -57,7 +66,7 @@ fn g1_at_100000_particles_error_grows_with_theta() {
     let targets: Vec<usize> = (0..sim.parts.len()).step_by(250).collect();
     let mut last = 0.0;
     for theta in [0.3, 0.5, 0.7, 1.0] {
-        let e = tree_errors(&mut sim, theta, OPEN, &targets);
+        let e = tree_errors(&mut sim, &prm(theta, OPEN), &targets);
         println!("N = 1e5, theta {theta}: {e:?}");
         assert!(e.rms > last, "RMS error must grow with θ");
         last = e.rms;
@@ -65,12 +74,26 @@ fn g1_at_100000_particles_error_grows_with_theta() {
             assert!(e.max <= 1e-2 && e.rms <= 1e-3 && e.potential <= 5.2e-4);
         }
     }
+    // the nodes' field expanded about each walk's centre (the default) against every node
+    // summed for each particle: within a tenth of the tree's own RMS error
+    let expanded = tree_errors(&mut sim, &prm(0.5, OPEN), &targets);
+    let each = tree_errors(
+        &mut sim,
+        &GravityParams {
+            expansion: 0.0,
+            ..prm(0.5, OPEN)
+        },
+        &targets,
+    );
+    println!("N = 1e5, theta 0.5: expanded {expanded:?}, each node for each particle {each:?}");
+    assert!(expanded.rms != each.rms, "no node was expanded");
+    assert!(expanded.rms <= 1.1 * each.rms && expanded.max <= 1.3 * each.max);
 }
 
 #[test]
 fn direct_gravity_conserves_momentum() {
     let mut sim = g1_sphere(1000, 1e-4).unwrap();
-    let (acc, _) = tree_gravity(&mut sim, 0.0, OPEN);
+    let (acc, _) = tree_gravity(&mut sim, &prm(0.0, OPEN));
     let p = &sim.parts;
     let scale: f64 = (0..p.len()).map(|i| p.mass[i] * norm(acc[i])).sum();
     for d in 0..3 {
@@ -91,7 +114,7 @@ fn softened_force_is_the_gradient_of_the_potential_energy() {
         let f = |k: f64| ((id as f64 + 1.0) * k).sin();
         [f(0.37), f(0.71), f(1.13)]
     };
-    let (acc, _) = tree_gravity(&mut sim, 0.0, OPEN);
+    let (acc, _) = tree_gravity(&mut sim, &prm(0.0, OPEN));
     let p = &sim.parts;
     let rate: f64 = (0..n)
         .map(|i| {
@@ -111,7 +134,7 @@ fn softened_force_is_the_gradient_of_the_potential_energy() {
         shift(sim, eps);
         sim.reorder();
         sim.density().unwrap();
-        let (_, phi) = tree_gravity(sim, 0.0, OPEN);
+        let (_, phi) = tree_gravity(sim, &prm(0.0, OPEN));
         let e: f64 = 0.5 * (0..n).map(|i| sim.parts.mass[i] * phi[i]).sum::<f64>();
         shift(sim, -eps);
         e
@@ -149,12 +172,12 @@ fn periodic_box_gravity_matches_the_direct_sum_for_both_boundary_rules() {
     let targets: Vec<usize> = (0..sim.parts.len()).step_by(7).collect();
     let mut accs = Vec::new();
     for boundary in [GravityBoundary::MinimumImage, GravityBoundary::Isolated] {
-        let e0 = tree_errors(&mut sim, 0.0, boundary, &targets);
-        let e = tree_errors(&mut sim, 0.5, boundary, &targets);
+        let e0 = tree_errors(&mut sim, &prm(0.0, boundary), &targets);
+        let e = tree_errors(&mut sim, &prm(0.5, boundary), &targets);
         println!("{boundary:?}: θ 0 {e0:?}; θ 0.5 {e:?}");
         assert!(e0.max < 1e-11, "θ = 0 is the direct sum");
         assert!(e.rms < 1e-3 && e.max < 1e-2 && e.potential < 5.2e-4);
-        accs.push(tree_gravity(&mut sim, 0.5, boundary).0);
+        accs.push(tree_gravity(&mut sim, &prm(0.5, boundary)).0);
     }
     let differ = accs[0]
         .iter()

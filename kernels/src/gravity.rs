@@ -175,6 +175,201 @@ pub fn node_far_field<L: Lane>(d: [L; 3], n: &NodeSide<L>, acc: &mut GravityAcc<
         - L::splat(1.5) * td * rinv5;
 }
 
+/// The field of tree nodes about the centre of a walk, to third order in the offset δ from
+/// it (the cell–node expansion of tree codes; Phantom stops at second order):
+/// a(δ) = a₀ + J δ + ½ K δδ + ⅙ L δδδ, Φ(δ) = Φ₀ − a₀·δ − ½ δ·Jδ − ⅙ K δδδ − ¹⁄₂₄ L δδδδ,
+/// with J_ij = ∂a_i/∂x_j, K_ijk = ∂²a_i/∂x_j∂x_k and L_ijkl = ∂³a_i/∂x_j∂x_k∂x_l (each
+/// symmetric in every index, since a = −∇Φ).
+#[derive(Clone, Copy)]
+pub struct LocalExpansion<L> {
+    /// acceleration and potential at the centre
+    pub field: GravityAcc<L>,
+    /// J in the [`PAIRS`] layout
+    pub grad: [L; 6],
+    /// K in the [`TRIPLES`] layout
+    pub curv: [L; 10],
+    /// L in the [`QUADS`] layout
+    pub third: [L; 15],
+}
+
+impl<L: Lane> Default for LocalExpansion<L> {
+    fn default() -> Self {
+        let z = L::splat(0.0);
+        Self {
+            field: GravityAcc::default(),
+            grad: [z; 6],
+            curv: [z; 10],
+            third: [z; 15],
+        }
+    }
+}
+
+impl<L: Lane> LocalExpansion<L> {
+    /// The sum over lanes: one expansion for all the batches' nodes.
+    pub fn sum(&self) -> LocalExpansion<f64> {
+        LocalExpansion {
+            field: GravityAcc {
+                acc: self.field.acc.map(|x| x.sum()),
+                phi: self.field.phi.sum(),
+            },
+            grad: self.grad.map(|x| x.sum()),
+            curv: self.curv.map(|x| x.sum()),
+            third: self.third.map(|x| x.sum()),
+        }
+    }
+}
+
+impl LocalExpansion<f64> {
+    /// Acceleration and potential at offset δ from the centre.
+    pub fn at(&self, delta: [f64; 3]) -> GravityAcc<f64> {
+        let a0 = self.field.acc;
+        let mut acc = a0;
+        let (mut j_dd, mut k_ddd, mut l_dddd) = (0.0, 0.0, 0.0);
+        for i in 0..3 {
+            let (mut j_d, mut k_dd, mut l_ddd) = (0.0, 0.0, 0.0);
+            for j in 0..3 {
+                j_d += self.grad[PAIR_INDEX[i][j]] * delta[j];
+                for k in 0..3 {
+                    k_dd += self.curv[TRIPLE_INDEX[i][j][k]] * delta[j] * delta[k];
+                    for l in 0..3 {
+                        l_ddd +=
+                            self.third[QUAD_INDEX[i][j][k][l]] * delta[j] * delta[k] * delta[l];
+                    }
+                }
+            }
+            acc[i] += j_d + 0.5 * k_dd + l_ddd / 6.0;
+            j_dd += delta[i] * j_d;
+            k_ddd += delta[i] * k_dd;
+            l_dddd += delta[i] * l_ddd;
+        }
+        GravityAcc {
+            acc,
+            phi: self.field.phi - dot(a0, delta) - 0.5 * j_dd - k_ddd / 6.0 - l_dddd / 24.0,
+        }
+    }
+}
+
+/// Adds a batch of nodes to the expansion about a centre at separations d = r_centre − r_com:
+/// their field there ([`node_far_field`], to octupole order), its first derivative to
+/// octupole order too, the second from the monopole and quadrupole, Φ = −M/r − ½ dᵀQd/r⁵,
+/// and the third from the monopole. With q = Qd and A = d·q, and for the octupole
+/// H_ij = M_ijk d_k, G = 3Hd, A₃ = d·Hd and T (the traces):
+/// J_ij = M(3d_i d_j − r² δ_ij)/r⁵ + Q_ij/r⁵ − 5(q_i d_j + q_j d_i)/r⁷ − (5/2)A δ_ij/r⁷
+///        + (35/2)A d_i d_j/r⁹ + 15H_ij/r⁷ − (35/2)(G_i d_j + G_j d_i)/r⁹
+///        + (315/2)A₃ d_i d_j/r¹¹ − (35/2)A₃ δ_ij/r⁹ + (15/2)(T_i d_j + T_j d_i + T·d δ_ij)/r⁷
+///        − (105/2)(T·d) d_i d_j/r⁹,
+/// K_ijk = −15M d_i d_j d_k/r⁷ − 5(Q_ij d_k + Q_ik d_j + Q_jk d_i)/r⁷
+///        + 35(q_i d_j d_k + q_j d_i d_k + q_k d_i d_j)/r⁹ − (315/2)A d_i d_j d_k/r¹¹
+///        + Σ_(3 pairs) δ_ij [3M d_k/r⁵ − 5q_k/r⁷ + (35/2)A d_k/r⁹],
+/// L_ijkl = M[105 d_i d_j d_k d_l/r⁹ − 15 Σ_(6 pairs) δ_ij d_k d_l/r⁷ + 3 Σ_(3) δ_ij δ_kl/r⁵].
+#[inline(always)]
+pub fn node_expansion<L: Lane>(d: [L; 3], n: &NodeSide<L>, e: &mut LocalExpansion<L>) {
+    node_far_field(d, n, &mut e.field);
+    let q_full = |i: usize, j: usize| n.quad[PAIR_INDEX[i][j]];
+    let r2 = dot(d, d);
+    let rinv2 = L::select(n.mass.gt(L::splat(0.0)), L::splat(1.0) / r2, L::splat(0.0));
+    let rinv = rinv2.sqrt();
+    let rinv3 = rinv * rinv2;
+    let rinv5 = rinv3 * rinv2;
+    let rinv7 = rinv5 * rinv2;
+    let rinv9 = rinv7 * rinv2;
+    let rinv11 = rinv9 * rinv2;
+    let q: [L; 3] =
+        std::array::from_fn(|i| q_full(i, 0) * d[0] + q_full(i, 1) * d[1] + q_full(i, 2) * d[2]);
+    let a = dot(d, q);
+    let (three, five) = (L::splat(3.0), L::splat(5.0));
+    let m_rinv5 = three * n.mass * rinv5;
+    let a_rinv9 = L::splat(17.5) * a * rinv9;
+    // the octupole's: H_ij = M_ijk d_k, G = 3 H d, A₃ = d·H d, T·d
+    let oct_h: [L; 6] = std::array::from_fn(|k| {
+        let (i, j) = PAIRS[k];
+        (0..3).fold(L::splat(0.0), |s, l| {
+            s + n.oct[TRIPLE_INDEX[i][j][l]] * d[l]
+        })
+    });
+    let oct_g: [L; 3] = std::array::from_fn(|i| {
+        three * (0..3).fold(L::splat(0.0), |s, j| s + oct_h[PAIR_INDEX[i][j]] * d[j])
+    });
+    let a3 = dot(oct_g, d) / three;
+    let td = dot(n.oct_trace, d);
+    let oct_dd = L::splat(157.5) * a3 * rinv11 - L::splat(52.5) * td * rinv9;
+    for (k, &(i, j)) in PAIRS.iter().enumerate() {
+        let mut g = (m_rinv5 + a_rinv9 + oct_dd) * d[i] * d[j] + n.quad[k] * rinv5
+            - five * (q[i] * d[j] + q[j] * d[i]) * rinv7
+            + L::splat(15.0) * oct_h[k] * rinv7
+            - L::splat(17.5) * (oct_g[i] * d[j] + oct_g[j] * d[i]) * rinv9
+            + L::splat(7.5) * (n.oct_trace[i] * d[j] + n.oct_trace[j] * d[i]) * rinv7;
+        if i == j {
+            g += L::splat(7.5) * td * rinv7
+                - n.mass * rinv3
+                - L::splat(2.5) * a * rinv7
+                - L::splat(17.5) * a3 * rinv9;
+        }
+        e.grad[k] += g;
+    }
+    // the bracket of the δ terms, for each index
+    let delta_term: [L; 3] =
+        std::array::from_fn(|k| (m_rinv5 + a_rinv9) * d[k] - five * q[k] * rinv7);
+    let c3 = L::splat(15.0) * n.mass * rinv7 + L::splat(157.5) * a * rinv11;
+    let c_q = L::splat(35.0) * rinv9;
+    let curv = |i: usize, j: usize, k: usize| {
+        let mut c = -c3 * d[i] * d[j] * d[k]
+            - five * rinv7 * (q_full(i, j) * d[k] + q_full(i, k) * d[j] + q_full(j, k) * d[i])
+            + c_q * (q[i] * d[j] * d[k] + q[j] * d[i] * d[k] + q[k] * d[i] * d[j]);
+        if i == j {
+            c += delta_term[k];
+        }
+        if i == k {
+            c += delta_term[j];
+        }
+        if j == k {
+            c += delta_term[i];
+        }
+        c
+    };
+    let (m9, m7) = (
+        L::splat(105.0) * n.mass * rinv9,
+        L::splat(15.0) * n.mass * rinv7,
+    );
+    let m5 = three * n.mass * rinv5;
+    let third = |i: usize, j: usize, k: usize, l: usize| {
+        let idx = [i, j, k, l];
+        let mut c = m9 * d[idx[0]] * d[idx[1]] * d[idx[2]] * d[idx[3]];
+        // the six ways to pair two indices (δ_ab), leaving the other two (c, d)
+        for (a, b, x, y) in [
+            (0, 1, 2, 3),
+            (0, 2, 1, 3),
+            (0, 3, 1, 2),
+            (1, 2, 0, 3),
+            (1, 3, 0, 2),
+            (2, 3, 0, 1),
+        ] {
+            if idx[a] == idx[b] {
+                c -= m7 * d[idx[x]] * d[idx[y]];
+                // δ_ab δ_cd, each of the three pairings once
+                if idx[x] == idx[y] && a == 0 {
+                    c += m5;
+                }
+            }
+        }
+        c
+    };
+    // the components by literal indices (the layouts of TRIPLES and QUADS), so that the
+    // lookups and branches fold away: a loop over the tables is not unrolled, and cost
+    // twice the instructions
+    macro_rules! add {
+        ($field:ident, $f:ident, $($t:literal: ($($i:literal),*)),*) => {
+            $( e.$field[$t] += $f($($i),*); )*
+        };
+    }
+    add!(curv, curv, 0: (0, 0, 0), 1: (0, 0, 1), 2: (0, 0, 2), 3: (0, 1, 1), 4: (0, 1, 2),
+        5: (0, 2, 2), 6: (1, 1, 1), 7: (1, 1, 2), 8: (1, 2, 2), 9: (2, 2, 2));
+    add!(third, third, 0: (0, 0, 0, 0), 1: (0, 0, 0, 1), 2: (0, 0, 0, 2), 3: (0, 0, 1, 1),
+        4: (0, 0, 1, 2), 5: (0, 0, 2, 2), 6: (0, 1, 1, 1), 7: (0, 1, 1, 2), 8: (0, 1, 2, 2),
+        9: (0, 2, 2, 2), 10: (1, 1, 1, 1), 11: (1, 1, 1, 2), 12: (1, 1, 2, 2), 13: (1, 2, 2, 2),
+        14: (2, 2, 2, 2));
+}
+
 /// Gravitational multipoles of a node: mass, centre of mass, the raw second and third
 /// moments about it, and the radius about the centre of mass that holds every particle.
 #[derive(Clone, Copy, Debug, Default)]
@@ -218,6 +413,82 @@ pub const TRIPLES: [(usize, usize, usize); 10] = [
 
 /// Position of S_ij in [`Moments::second`] for any i, j.
 const PAIR_INDEX: [[usize; 3]; 3] = [[0, 1, 2], [1, 3, 4], [2, 4, 5]];
+
+/// Index quadruples of [`LocalExpansion::third`], sorted.
+pub const QUADS: [[usize; 4]; 15] = [
+    [0, 0, 0, 0],
+    [0, 0, 0, 1],
+    [0, 0, 0, 2],
+    [0, 0, 1, 1],
+    [0, 0, 1, 2],
+    [0, 0, 2, 2],
+    [0, 1, 1, 1],
+    [0, 1, 1, 2],
+    [0, 1, 2, 2],
+    [0, 2, 2, 2],
+    [1, 1, 1, 1],
+    [1, 1, 1, 2],
+    [1, 1, 2, 2],
+    [1, 2, 2, 2],
+    [2, 2, 2, 2],
+];
+
+/// Position of L_ijkl in [`LocalExpansion::third`] for any i, j, k, l.
+const QUAD_INDEX: [[[[usize; 3]; 3]; 3]; 3] = {
+    let mut table = [[[[0; 3]; 3]; 3]; 3];
+    let mut i = 0;
+    while i < 81 {
+        // the indices, sorted (insertion sort in a const context)
+        let mut s = [i / 27, i / 9 % 3, i / 3 % 3, i % 3];
+        let mut a = 1;
+        while a < 4 {
+            let mut b = a;
+            while b > 0 && s[b - 1] > s[b] {
+                let t = s[b];
+                s[b] = s[b - 1];
+                s[b - 1] = t;
+                b -= 1;
+            }
+            a += 1;
+        }
+        let mut t = 0;
+        while QUADS[t][0] != s[0]
+            || QUADS[t][1] != s[1]
+            || QUADS[t][2] != s[2]
+            || QUADS[t][3] != s[3]
+        {
+            t += 1;
+        }
+        table[i / 27][i / 9 % 3][i / 3 % 3][i % 3] = t;
+        i += 1;
+    }
+    table
+};
+
+/// Position of M_ijk in [`Moments::third`] for any i, j, k.
+const TRIPLE_INDEX: [[[usize; 3]; 3]; 3] = {
+    let mut table = [[[0; 3]; 3]; 3];
+    let mut t = 0;
+    while t < TRIPLES.len() {
+        let (i, j, k) = TRIPLES[t];
+        let perms = [
+            (i, j, k),
+            (i, k, j),
+            (j, i, k),
+            (j, k, i),
+            (k, i, j),
+            (k, j, i),
+        ];
+        let mut p = 0;
+        while p < perms.len() {
+            let (a, b, c) = perms[p];
+            table[a][b][c] = t;
+            p += 1;
+        }
+        t += 1;
+    }
+    table
+};
 
 impl Moments {
     /// Adds a body of mass m whose centre of mass is at offset δ from this one's and which
@@ -384,6 +655,188 @@ mod tests {
             "potential error ratio {:.2}",
             p1 / p2
         );
+    }
+
+    /// A node with mass and a traceless quadrupole but no third moments, whose field the
+    /// expansion's derivatives describe exactly.
+    fn quadrupole_node(mass: f64) -> NodeSide<f64> {
+        NodeSide {
+            mass,
+            quad: [0.02, -0.01, 0.015, -0.03, 0.005, 0.01].map(|q| q * mass),
+            oct: [0.0; 10],
+            oct_trace: [0.0; 3],
+        }
+    }
+
+    impl NodeSide<f64> {
+        /// The node without its quadrupole.
+        fn monopole(self) -> Self {
+            NodeSide {
+                quad: [0.0; 6],
+                ..self
+            }
+        }
+    }
+
+    #[test]
+    fn expansion_derivatives_are_those_of_the_node_field() {
+        // J holds every multipole, K the monopole and quadrupole, L the monopole
+        let cluster = [
+            (1.0, [0.1, 0.0, 0.02]),
+            (2.0, [-0.05, 0.07, 0.0]),
+            (0.5, [0.0, -0.04, 0.09]),
+        ];
+        let (_, with_octupole) = moments(&cluster);
+        assert!(with_octupole.oct.iter().all(|&m| m != 0.0));
+        expansion_derivatives_match(&with_octupole, 1);
+        let node = quadrupole_node(1.3);
+        expansion_derivatives_match(&node, 2);
+        expansion_derivatives_match(&node.monopole(), 3);
+    }
+
+    /// The first `exact` derivatives (J, K, L) against central differences of the field,
+    /// J and K.
+    fn expansion_derivatives_match(node: &NodeSide<f64>, exact: usize) {
+        let d0 = [0.7, -0.4, 0.5];
+        let expansion = |d: [f64; 3]| {
+            let mut e = LocalExpansion::<f64>::default();
+            node_expansion(d, node, &mut e);
+            e
+        };
+        let e = expansion(d0);
+        let eps = 1e-5;
+        let close = |value: f64, fd: f64, tol: f64| (fd - value).abs() < tol * value.abs().max(1.0);
+        for j in 0..3 {
+            let shifted = |s: f64| {
+                expansion(std::array::from_fn(|k| {
+                    d0[k] + if k == j { s } else { 0.0 }
+                }))
+            };
+            let (p, m) = (shifted(eps), shifted(-eps));
+            let fd = |plus: f64, minus: f64| (plus - minus) / (2.0 * eps);
+            // a = −∇Φ
+            assert!(
+                close(-e.field.acc[j], fd(p.field.phi, m.field.phi), 1e-8),
+                "∂Φ/∂x_{j}"
+            );
+            for i in 0..3 {
+                let grad = e.grad[PAIR_INDEX[i][j]];
+                assert!(
+                    close(grad, fd(p.field.acc[i], m.field.acc[i]), 1e-8),
+                    "J_{i}{j}"
+                );
+                for k in 0..3 {
+                    let (pk, ik) = (PAIR_INDEX[i][k], TRIPLE_INDEX[i][k][j]);
+                    assert!(
+                        exact < 2 || close(e.curv[ik], fd(p.grad[pk], m.grad[pk]), 1e-7),
+                        "K_{i}{k}{j}"
+                    );
+                    for l in 0..3 {
+                        let t = TRIPLE_INDEX[i][k][l];
+                        let value = e.third[QUAD_INDEX[i][k][l][j]];
+                        assert!(
+                            exact < 3 || close(value, fd(p.curv[t], m.curv[t]), 1e-6),
+                            "L_{i}{k}{l}{j}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn expansion_error_falls_as_the_fourth_power_of_the_offset() {
+        let node = quadrupole_node(0.8).monopole();
+        let centre = [2.0, -1.2, 1.5];
+        let mut e = LocalExpansion::<f64>::default();
+        node_expansion(centre, &node, &mut e);
+        let err_at = |s: f64| {
+            let delta = [0.3 * s, 0.5 * s, -0.4 * s];
+            let approx = e.at(delta);
+            let mut exact = GravityAcc::<f64>::default();
+            node_far_field(
+                std::array::from_fn(|k| centre[k] + delta[k]),
+                &node,
+                &mut exact,
+            );
+            let da: [f64; 3] = std::array::from_fn(|k| approx.acc[k] - exact.acc[k]);
+            (
+                dot(da, da).sqrt() / dot(exact.acc, exact.acc).sqrt(),
+                ((approx.phi - exact.phi) / exact.phi).abs(),
+            )
+        };
+        let (f1, p1) = err_at(0.2);
+        let (f2, p2) = err_at(0.1);
+        // |δ|/|d| = 0.05 at the larger offset; for a point mass the first neglected terms
+        // are of fourth order in δ for the acceleration (5 (δ/d)⁴ at most) and of fifth
+        // for the potential
+        assert!(f1 < 5e-5 && p1 < 3e-7, "{f1:.3e} {p1:.3e}");
+        assert!(
+            (f1 / f2 - 16.0).abs() < 3.0,
+            "acceleration error ratio {:.2}",
+            f1 / f2
+        );
+        assert!(
+            (p1 / p2 - 32.0).abs() < 6.0,
+            "potential error ratio {:.2}",
+            p1 / p2
+        );
+        assert_eq!(e.at([0.0; 3]).acc, e.field.acc);
+    }
+
+    #[test]
+    fn simd_expansion_equals_the_scalar_reference() {
+        let n = Simd::WIDTH;
+        let nodes: Vec<NodeSide<f64>> = (0..n)
+            .map(|i| {
+                let mut node = quadrupole_node(0.5 + 0.3 * i as f64);
+                node.oct[i % 10] = 1e-3 * (i as f64 - 1.5);
+                node.oct_trace[i % 3] = -2e-3;
+                node
+            })
+            .collect();
+        let d: Vec<[f64; 3]> = (0..n)
+            .map(|i| {
+                [
+                    1.5 - 0.4 * i as f64,
+                    0.9 + 0.2 * i as f64,
+                    -1.1 + 0.05 * i as f64,
+                ]
+            })
+            .collect();
+        let mut scalar = LocalExpansion::<f64>::default();
+        for (di, node) in d.iter().zip(&nodes) {
+            node_expansion(*di, node, &mut scalar);
+        }
+        let fields: Vec<[f64; NODE_FIELDS]> = nodes
+            .iter()
+            .map(|node| {
+                let mut f = [0.0; NODE_FIELDS];
+                f[0] = node.mass;
+                f[1..7].copy_from_slice(&node.quad);
+                f[7..17].copy_from_slice(&node.oct);
+                f[17..].copy_from_slice(&node.oct_trace);
+                f
+            })
+            .collect();
+        let lanes = |k: usize| -> Vec<f64> { fields.iter().map(|f| f[k]).collect() };
+        let batch_node = NodeSide::from_fields(std::array::from_fn(|k| Simd::load(&lanes(k), 0)));
+        let ds =
+            std::array::from_fn(|k| Simd::load(&d.iter().map(|x| x[k]).collect::<Vec<_>>(), 0));
+        let mut batch = LocalExpansion::<Simd>::default();
+        node_expansion(ds, &batch_node, &mut batch);
+        let batch = batch.sum();
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-14 * b.abs().max(1e-3);
+        for k in 0..3 {
+            assert!(close(batch.field.acc[k], scalar.field.acc[k]));
+        }
+        assert!(close(batch.field.phi, scalar.field.phi));
+        for k in 0..6 {
+            assert!(close(batch.grad[k], scalar.grad[k]));
+        }
+        for k in 0..10 {
+            assert!(close(batch.curv[k], scalar.curv[k]));
+        }
     }
 
     #[test]

@@ -16,6 +16,15 @@ use lodestar_kernels::Simd;
 /// The boundary of the open-space problems (no periodic box, so either gives the same).
 const OPEN: GravityBoundary = GravityBoundary::MinimumImage;
 
+/// The default gravity at opening angle θ, in open space.
+fn open(theta: f64) -> GravityParams {
+    GravityParams {
+        theta,
+        boundary: OPEN,
+        ..GravityParams::default()
+    }
+}
+
 /// The G1 figures at one opening angle.
 #[derive(Clone, Copy, Debug)]
 pub struct TreeErrors {
@@ -38,18 +47,13 @@ pub fn g1_sphere(n: usize, density_tol: f64) -> Result<Simulation> {
 
 /// Self-gravity of the gas alone at opening angle θ with `boundary` (minimum image or
 /// isolated in a periodic box): accelerations and potentials.
-pub fn tree_gravity(
-    sim: &mut Simulation,
-    theta: f64,
-    boundary: GravityBoundary,
-) -> (Vec<[f64; 3]>, Vec<f64>) {
+pub fn tree_gravity(sim: &mut Simulation, prm: &GravityParams) -> (Vec<[f64; 3]>, Vec<f64>) {
     let mut tree = sim.tree().clone();
-    let prm = GravityParams { theta, boundary };
     let p = &mut sim.parts;
     for d in 0..3 {
         p.acc[d].fill(0.0);
     }
-    compute_gravity::<Simd>(p, &mut tree, &sim.params.domain, &prm, Active::All);
+    compute_gravity::<Simd>(p, &mut tree, &sim.params.domain, prm, Active::All);
     let acc = (0..p.len())
         .map(|i| [p.acc[0][i], p.acc[1][i], p.acc[2][i]])
         .collect();
@@ -61,15 +65,9 @@ fn norm(a: [f64; 3]) -> f64 {
 }
 
 /// The tree at θ against the direct sum for the particles `targets`.
-pub fn tree_errors(
-    sim: &mut Simulation,
-    theta: f64,
-    boundary: GravityBoundary,
-    targets: &[usize],
-) -> TreeErrors {
-    let (acc, phi) = tree_gravity(sim, theta, boundary);
-    let prm = GravityParams { theta, boundary };
-    let exact = direct_sum(&sim.parts, &sim.params.domain, &prm, targets);
+pub fn tree_errors(sim: &mut Simulation, prm: &GravityParams, targets: &[usize]) -> TreeErrors {
+    let (acc, phi) = tree_gravity(sim, prm);
+    let exact = direct_sum(&sim.parts, &sim.params.domain, prm, targets);
     let mut errs = Vec::with_capacity(targets.len());
     let (mut pot, mut pot_exact) = (0.0, 0.0);
     for (&i, (a, f)) in targets.iter().zip(&exact) {
@@ -263,7 +261,7 @@ pub fn gravity(quick: bool) -> Result<Report> {
     for n in [1000, scale(100_000)] {
         let mut sim = g1_sphere(n, 1e-4)?;
         let targets: Vec<usize> = (0..sim.parts.len()).step_by((n / 1000).max(1)).collect();
-        let e0 = tree_errors(&mut sim, 0.0, OPEN, &targets);
+        let e0 = tree_errors(&mut sim, &open(0.0), &targets);
         r.add(
             format!("G1 N {n}, θ 0: max force error"),
             e0.max,
@@ -272,7 +270,7 @@ pub fn gravity(quick: bool) -> Result<Report> {
         );
         let mut last = 0.0;
         for theta in [0.3, 0.5, 0.7, 1.0] {
-            let e = tree_errors(&mut sim, theta, OPEN, &targets);
+            let e = tree_errors(&mut sim, &open(theta), &targets);
             let label = |what: &str| format!("G1 N {n}, θ {theta}: {what}");
             if theta == 0.5 {
                 r.add(label("max force error"), e.max, "≤ 1e-2", e.max <= 1e-2);
