@@ -130,6 +130,22 @@ impl<L: Lane> NodeSide<L> {
     }
 }
 
+/// r⁻¹, r⁻³, …, r⁻¹¹ at separations d from nodes of mass `mass`; zero for massless lanes
+/// (padding, which may sit anywhere once wrapped by the minimum image).
+#[inline(always)]
+fn odd_inverse_powers<L: Lane>(d: [L; 3], mass: L) -> [L; 6] {
+    let rinv2 = L::select(
+        mass.gt(L::splat(0.0)),
+        L::splat(1.0) / dot(d, d),
+        L::splat(0.0),
+    );
+    let mut powers = [rinv2.sqrt(); 6];
+    for k in 1..6 {
+        powers[k] = powers[k - 1] * rinv2;
+    }
+    powers
+}
+
 /// Adds the far field of a batch of nodes at separations d = r_a − r_com, from the
 /// Legendre expansion of 1/|d − x| to third order (Hernquist 1987 stops at the quadrupole;
 /// the octupole makes the truncation error fall as θ⁴):
@@ -138,13 +154,7 @@ impl<L: Lane> NodeSide<L> {
 pub fn node_far_field<L: Lane>(d: [L; 3], n: &NodeSide<L>, acc: &mut GravityAcc<L>) {
     let [xx, xy, xz, yy, yz, zz] = n.quad;
     let [xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz, yzz, zzz] = n.oct;
-    let r2 = dot(d, d);
-    // padding lanes (zero mass) may sit anywhere once wrapped by the minimum image
-    let rinv2 = L::select(n.mass.gt(L::splat(0.0)), L::splat(1.0) / r2, L::splat(0.0));
-    let rinv = rinv2.sqrt();
-    let rinv3 = rinv * rinv2;
-    let rinv5 = rinv3 * rinv2;
-    let rinv7 = rinv5 * rinv2;
+    let [rinv, rinv3, rinv5, rinv7, rinv9, _] = odd_inverse_powers(d, n.mass);
     let qd = [
         xx * d[0] + xy * d[1] + xz * d[2],
         xy * d[0] + yy * d[1] + yz * d[2],
@@ -164,7 +174,7 @@ pub fn node_far_field<L: Lane>(d: [L; 3], n: &NodeSide<L>, acc: &mut GravityAcc<
     let a3 = dot(g, d) / three;
     let td = dot(n.oct_trace, d);
     // a = −∇Φ
-    let radial = n.mass * rinv3 + L::splat(2.5) * dqd * rinv7 + L::splat(17.5) * a3 * rinv7 * rinv2
+    let radial = n.mass * rinv3 + L::splat(2.5) * dqd * rinv7 + L::splat(17.5) * a3 * rinv9
         - L::splat(7.5) * td * rinv7;
     for k in 0..3 {
         acc.acc[k] += qd[k] * rinv5 + L::splat(2.5) * g[k] * rinv7
@@ -266,14 +276,7 @@ impl LocalExpansion<f64> {
 pub fn node_expansion<L: Lane>(d: [L; 3], n: &NodeSide<L>, e: &mut LocalExpansion<L>) {
     node_far_field(d, n, &mut e.field);
     let q_full = |i: usize, j: usize| n.quad[PAIR_INDEX[i][j]];
-    let r2 = dot(d, d);
-    let rinv2 = L::select(n.mass.gt(L::splat(0.0)), L::splat(1.0) / r2, L::splat(0.0));
-    let rinv = rinv2.sqrt();
-    let rinv3 = rinv * rinv2;
-    let rinv5 = rinv3 * rinv2;
-    let rinv7 = rinv5 * rinv2;
-    let rinv9 = rinv7 * rinv2;
-    let rinv11 = rinv9 * rinv2;
+    let [_, rinv3, rinv5, rinv7, rinv9, rinv11] = odd_inverse_powers(d, n.mass);
     let q: [L; 3] =
         std::array::from_fn(|i| q_full(i, 0) * d[0] + q_full(i, 1) * d[1] + q_full(i, 2) * d[2]);
     let a = dot(d, q);
@@ -612,15 +615,17 @@ mod tests {
         (m.com, NodeSide::from_fields(m.fields()))
     }
 
+    /// An asymmetric cluster, so every multipole is present.
+    const CLUSTER: [(f64, [f64; 3]); 4] = [
+        (1.0, [0.1, 0.0, 0.02]),
+        (2.0, [-0.05, 0.07, 0.0]),
+        (0.5, [0.0, -0.04, 0.09]),
+        (1.5, [0.03, 0.02, -0.08]),
+    ];
+
     #[test]
     fn far_field_error_falls_as_the_fourth_power_of_size_over_distance() {
-        // an asymmetric cluster, so every multipole is present
-        let cluster = [
-            (1.0, [0.1, 0.0, 0.02]),
-            (2.0, [-0.05, 0.07, 0.0]),
-            (0.5, [0.0, -0.04, 0.09]),
-            (1.5, [0.03, 0.02, -0.08]),
-        ];
+        let cluster = CLUSTER;
         let (com, node) = moments(&cluster);
         let point = SofteningSide {
             h_inv: 1e9,
@@ -635,25 +640,38 @@ mod tests {
                 let d = std::array::from_fn(|k| x[k] - p[k]);
                 softened_pair(d, m, &point, &point, &mut exact);
             }
-            let da: [f64; 3] = std::array::from_fn(|k| far.acc[k] - exact.acc[k]);
-            (
-                dot(da, da).sqrt() / dot(exact.acc, exact.acc).sqrt(),
-                ((far.phi - exact.phi) / exact.phi).abs(),
-            )
+            relative_errors(&far, &exact)
         };
         let (f1, p1) = err_at(1.0);
-        let (f2, p2) = err_at(2.0);
         // the first neglected term is the hexadecapole: relative error ∝ (s/r)⁴
         assert!(f1 < 1e-3 && p1 < 1e-3, "{f1:.3e} {p1:.3e}");
+        assert_error_ratios(err_at(1.0), err_at(2.0), (16.0, 16.0));
+    }
+
+    /// |Δa|/|a| and |ΔΦ/Φ| of `approx` against `exact`.
+    fn relative_errors(approx: &GravityAcc<f64>, exact: &GravityAcc<f64>) -> (f64, f64) {
+        let da: [f64; 3] = std::array::from_fn(|k| approx.acc[k] - exact.acc[k]);
+        (
+            dot(da, da).sqrt() / dot(exact.acc, exact.acc).sqrt(),
+            ((approx.phi - exact.phi) / exact.phi).abs(),
+        )
+    }
+
+    /// The acceleration and potential errors of two evaluations fall by the expected
+    /// factors, within 3/16 of them.
+    fn assert_error_ratios(first: (f64, f64), second: (f64, f64), expected: (f64, f64)) {
+        let ratios = (first.0 / second.0, first.1 / second.1);
         assert!(
-            (f1 / f2 - 16.0).abs() < 3.0,
-            "force error ratio {:.2}",
-            f1 / f2
+            (ratios.0 / expected.0 - 1.0).abs() < 0.1875,
+            "acceleration error ratio {:.2}, expected {}",
+            ratios.0,
+            expected.0
         );
         assert!(
-            (p1 / p2 - 16.0).abs() < 3.0,
-            "potential error ratio {:.2}",
-            p1 / p2
+            (ratios.1 / expected.1 - 1.0).abs() < 0.1875,
+            "potential error ratio {:.2}, expected {}",
+            ratios.1,
+            expected.1
         );
     }
 
@@ -681,12 +699,7 @@ mod tests {
     #[test]
     fn expansion_derivatives_are_those_of_the_node_field() {
         // J holds every multipole, K the monopole and quadrupole, L the monopole
-        let cluster = [
-            (1.0, [0.1, 0.0, 0.02]),
-            (2.0, [-0.05, 0.07, 0.0]),
-            (0.5, [0.0, -0.04, 0.09]),
-        ];
-        let (_, with_octupole) = moments(&cluster);
+        let (_, with_octupole) = moments(&CLUSTER);
         assert!(with_octupole.oct.iter().all(|&m| m != 0.0));
         expansion_derivatives_match(&with_octupole, 1);
         let node = quadrupole_node(1.3);
@@ -759,28 +772,14 @@ mod tests {
                 &node,
                 &mut exact,
             );
-            let da: [f64; 3] = std::array::from_fn(|k| approx.acc[k] - exact.acc[k]);
-            (
-                dot(da, da).sqrt() / dot(exact.acc, exact.acc).sqrt(),
-                ((approx.phi - exact.phi) / exact.phi).abs(),
-            )
+            relative_errors(&approx, &exact)
         };
         let (f1, p1) = err_at(0.2);
-        let (f2, p2) = err_at(0.1);
         // |δ|/|d| = 0.05 at the larger offset; for a point mass the first neglected terms
         // are of fourth order in δ for the acceleration (5 (δ/d)⁴ at most) and of fifth
         // for the potential
         assert!(f1 < 5e-5 && p1 < 3e-7, "{f1:.3e} {p1:.3e}");
-        assert!(
-            (f1 / f2 - 16.0).abs() < 3.0,
-            "acceleration error ratio {:.2}",
-            f1 / f2
-        );
-        assert!(
-            (p1 / p2 - 32.0).abs() < 6.0,
-            "potential error ratio {:.2}",
-            p1 / p2
-        );
+        assert_error_ratios(err_at(0.2), err_at(0.1), (16.0, 32.0));
         assert_eq!(e.at([0.0; 3]).acc, e.field.acc);
     }
 
