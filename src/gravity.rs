@@ -281,8 +281,9 @@ fn gravity_group<L: Lane>(
         nodes: NodeList::with_capacity_in(room(counts.nodes), bump),
         expanded: NodeList::with_capacity_in(room(counts.expanded), bump),
     };
-    // the group's particles lie within this distance of its centre
-    let group_radius = dot(gh, gh).sqrt();
+    // the group's particles lie within √(gh·gh) of its centre; a node is expanded when
+    // that is below `expansion` times its distance (squares compared)
+    let (group_radius2, expansion2) = (dot(gh, gh), prm.expansion * prm.expansion);
     // a source position relative to the group centre (nearest image when wrapping), its
     // squared distance from the group box, and whether everything within `extent` of it
     // has that same image as nearest from every point of the box (with the minimum image,
@@ -311,7 +312,7 @@ fn gravity_group<L: Lane>(
             && n.size < prm.theta * d_min
             && d_min >= n.size + 2.0 * g.hmax.max(n.hmax);
         if far {
-            if group_radius < prm.expansion * dot(rel, rel).sqrt() {
+            if group_radius2 < expansion2 * dot(rel, rel) {
                 src.expanded.push(rel, node);
             } else {
                 src.nodes.push(rel, node);

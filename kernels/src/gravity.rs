@@ -130,38 +130,39 @@ impl<L: Lane> NodeSide<L> {
     }
 }
 
-/// r⁻¹, r⁻³, …, r⁻¹¹ at separations d from nodes of mass `mass`; zero for massless lanes
-/// (padding, which may sit anywhere once wrapped by the minimum image).
+/// A batch of nodes' moments contracted with the separations d: what their field and its
+/// derivatives share.
+struct Contraction<L> {
+    /// r⁻¹, r⁻³, …, r⁻¹¹; zero for massless lanes (padding, which may sit anywhere once
+    /// wrapped by the minimum image)
+    rinv: [L; 6],
+    /// q = Qd and A = d·Qd
+    qd: [L; 3],
+    dqd: L,
+    /// G_i = ∂A₃/∂d_i = 3 M_ijk d_j d_k, A₃ = M_ijk d_i d_j d_k, and T·d
+    g: [L; 3],
+    a3: L,
+    td: L,
+}
+
 #[inline(always)]
-fn odd_inverse_powers<L: Lane>(d: [L; 3], mass: L) -> [L; 6] {
+fn contract<L: Lane>(d: [L; 3], n: &NodeSide<L>) -> Contraction<L> {
+    let [xx, xy, xz, yy, yz, zz] = n.quad;
+    let [xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz, yzz, zzz] = n.oct;
     let rinv2 = L::select(
-        mass.gt(L::splat(0.0)),
+        n.mass.gt(L::splat(0.0)),
         L::splat(1.0) / dot(d, d),
         L::splat(0.0),
     );
-    let mut powers = [rinv2.sqrt(); 6];
+    let mut rinv = [rinv2.sqrt(); 6];
     for k in 1..6 {
-        powers[k] = powers[k - 1] * rinv2;
+        rinv[k] = rinv[k - 1] * rinv2;
     }
-    powers
-}
-
-/// Adds the far field of a batch of nodes at separations d = r_a − r_com, from the
-/// Legendre expansion of 1/|d − x| to third order (Hernquist 1987 stops at the quadrupole;
-/// the octupole makes the truncation error fall as θ⁴):
-/// Φ = −M/r − ½ dᵀQd/r⁵ − (5A − 3r² T·d)/(2r⁷), with A = M_ijk d_i d_j d_k.
-#[inline(always)]
-pub fn node_far_field<L: Lane>(d: [L; 3], n: &NodeSide<L>, acc: &mut GravityAcc<L>) {
-    let [xx, xy, xz, yy, yz, zz] = n.quad;
-    let [xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz, yzz, zzz] = n.oct;
-    let [rinv, rinv3, rinv5, rinv7, rinv9, _] = odd_inverse_powers(d, n.mass);
     let qd = [
         xx * d[0] + xy * d[1] + xz * d[2],
         xy * d[0] + yy * d[1] + yz * d[2],
         xz * d[0] + yz * d[1] + zz * d[2],
     ];
-    let dqd = dot(d, qd);
-    // G_i = ∂A/∂d_i = 3 M_ijk d_j d_k
     let (x2, y2, z2) = (d[0] * d[0], d[1] * d[1], d[2] * d[2]);
     let two = L::splat(2.0);
     let (xy2, xz2, yz2) = (two * d[0] * d[1], two * d[0] * d[2], two * d[1] * d[2]);
@@ -171,8 +172,32 @@ pub fn node_far_field<L: Lane>(d: [L; 3], n: &NodeSide<L>, acc: &mut GravityAcc<
         three * (xxy * x2 + xyy * xy2 + xyz * xz2 + yyy * y2 + yyz * yz2 + yzz * z2),
         three * (xxz * x2 + xyz * xy2 + xzz * xz2 + yyz * y2 + yzz * yz2 + zzz * z2),
     ];
-    let a3 = dot(g, d) / three;
-    let td = dot(n.oct_trace, d);
+    Contraction {
+        rinv,
+        qd,
+        dqd: dot(d, qd),
+        g,
+        a3: dot(g, d) / three,
+        td: dot(n.oct_trace, d),
+    }
+}
+
+/// Adds the far field of a batch of nodes at separations d = r_a − r_com, from the
+/// Legendre expansion of 1/|d − x| to third order (Hernquist 1987 stops at the quadrupole;
+/// the octupole makes the truncation error fall as θ⁴):
+/// Φ = −M/r − ½ dᵀQd/r⁵ − (5A − 3r² T·d)/(2r⁷), with A = M_ijk d_i d_j d_k.
+#[inline(always)]
+pub fn node_far_field<L: Lane>(d: [L; 3], n: &NodeSide<L>, acc: &mut GravityAcc<L>) {
+    add_far_field(d, n, &contract(d, n), acc);
+}
+
+/// [`node_far_field`] from the contraction.
+#[inline(always)]
+fn add_far_field<L: Lane>(d: [L; 3], n: &NodeSide<L>, c: &Contraction<L>, acc: &mut GravityAcc<L>) {
+    let [rinv, rinv3, rinv5, rinv7, rinv9, _] = c.rinv;
+    let Contraction {
+        qd, dqd, g, a3, td, ..
+    } = *c;
     // a = −∇Φ
     let radial = n.mass * rinv3 + L::splat(2.5) * dqd * rinv7 + L::splat(17.5) * a3 * rinv9
         - L::splat(7.5) * td * rinv7;
@@ -274,27 +299,28 @@ impl LocalExpansion<f64> {
 /// L_ijkl = M[105 d_i d_j d_k d_l/r⁹ − 15 Σ_(6 pairs) δ_ij d_k d_l/r⁷ + 3 Σ_(3) δ_ij δ_kl/r⁵].
 #[inline(always)]
 pub fn node_expansion<L: Lane>(d: [L; 3], n: &NodeSide<L>, e: &mut LocalExpansion<L>) {
-    node_far_field(d, n, &mut e.field);
+    let c = contract(d, n);
+    add_far_field(d, n, &c, &mut e.field);
     let q_full = |i: usize, j: usize| n.quad[PAIR_INDEX[i][j]];
-    let [_, rinv3, rinv5, rinv7, rinv9, rinv11] = odd_inverse_powers(d, n.mass);
-    let q: [L; 3] =
-        std::array::from_fn(|i| q_full(i, 0) * d[0] + q_full(i, 1) * d[1] + q_full(i, 2) * d[2]);
-    let a = dot(d, q);
+    let [_, rinv3, rinv5, rinv7, rinv9, rinv11] = c.rinv;
+    let Contraction {
+        qd: q,
+        dqd: a,
+        g: oct_g,
+        a3,
+        td,
+        ..
+    } = c;
     let (three, five) = (L::splat(3.0), L::splat(5.0));
     let m_rinv5 = three * n.mass * rinv5;
     let a_rinv9 = L::splat(17.5) * a * rinv9;
-    // the octupole's: H_ij = M_ijk d_k, G = 3 H d, A₃ = d·H d, T·d
+    // the octupole's H_ij = M_ijk d_k (G = 3Hd, A₃ and T·d come with the contraction)
     let oct_h: [L; 6] = std::array::from_fn(|k| {
         let (i, j) = PAIRS[k];
         (0..3).fold(L::splat(0.0), |s, l| {
             s + n.oct[TRIPLE_INDEX[i][j][l]] * d[l]
         })
     });
-    let oct_g: [L; 3] = std::array::from_fn(|i| {
-        three * (0..3).fold(L::splat(0.0), |s, j| s + oct_h[PAIR_INDEX[i][j]] * d[j])
-    });
-    let a3 = dot(oct_g, d) / three;
-    let td = dot(n.oct_trace, d);
     let oct_dd = L::splat(157.5) * a3 * rinv11 - L::splat(52.5) * td * rinv9;
     for (k, &(i, j)) in PAIRS.iter().enumerate() {
         let mut g = (m_rinv5 + a_rinv9 + oct_dd) * d[i] * d[j] + n.quad[k] * rinv5
