@@ -89,7 +89,7 @@ pub(crate) fn evaluate(
             compute_density::<f64>(parts, tree, domain, &params.density, soft, active)?
         }
     };
-    tree.refresh_h(parts);
+    tree.refresh_h(parts, active);
     if params.mhd.is_some() {
         set_field(parts);
     }
@@ -196,7 +196,7 @@ impl Simulation {
             KernelPath::Scalar => compute_density::<f64>(p, tree, domain, dens, soft, all)?.0,
         };
         // the boxes' h_max must be those of the new h: gravity's opening rule reads them
-        tree.refresh_h(p);
+        tree.refresh_h(p, all);
         Ok(())
     }
 

@@ -4,7 +4,7 @@
 //! the particles and are refreshed (with h_max) after particles move, without a rebuild.
 
 use crate::params::Domain;
-use crate::particles::Particles;
+use crate::particles::{Active, Particles};
 use lodestar_kernels::gravity::{add_point_moments, Moments};
 use lodestar_kernels::{Lane, Simd};
 use rayon::prelude::*;
@@ -109,13 +109,14 @@ impl Tree {
 
     /// Refits every box and h_max to the current positions and smoothing lengths.
     pub fn refresh(&mut self, parts: &Particles) {
-        self.refit(parts, true);
+        self.refit(parts, true, Active::All);
     }
 
-    /// Refits every h_max to the current smoothing lengths, the particles not having moved
-    /// since the last refresh (after a density pass).
-    pub fn refresh_h(&mut self, parts: &Particles) {
-        self.refit(parts, false);
+    /// Refits h_max to the current smoothing lengths after a density pass that set h for
+    /// the `changed` particles alone, the particles not having moved since the last
+    /// refresh: the groups without one keep theirs (a maximum, so the same bits).
+    pub fn refresh_h(&mut self, parts: &Particles, changed: Active) {
+        self.refit(parts, false, changed);
     }
 
     /// Each group's subtree as its node range g..next: in order and disjoint.
@@ -126,13 +127,16 @@ impl Tree {
             .collect()
     }
 
-    /// Boxes (if `moved`) and h_max bottom-up: each group's subtree in parallel, then the
-    /// nodes above the groups.
-    fn refit(&mut self, parts: &Particles, moved: bool) {
+    /// Boxes (if `moved`) and h_max bottom-up: each group's subtree that holds a `changed`
+    /// particle in parallel, then the nodes above the groups.
+    fn refit(&mut self, parts: &Particles, moved: bool, changed: Active) {
         let spans = self.group_spans();
         subtrees(&spans, &mut self.nodes)
             .into_par_iter()
             .for_each(|(g, local)| {
+                if !changed.any(local[0].start..local[0].end) {
+                    return;
+                }
                 for i in (g..g + local.len()).rev() {
                     fit(local, g, i, parts, moved);
                 }
