@@ -27,6 +27,7 @@ use crate::tree::Tree;
 use bumpalo::Bump;
 use lodestar_kernels::Simd;
 use rayon::prelude::*;
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 /// Ticks in a block: the step of bin 0.
@@ -129,6 +130,76 @@ struct GasSteps {
     /// bin's grid (waking at any tick would leave it only the bins that divide that tick,
     /// however deep, and the limiter would drag its neighbours after it)
     woken: Vec<Option<u64>>,
+    schedule: Schedule,
+}
+
+/// Particles per bin and particles woken per wake tick, kept with the phases and wakes so
+/// that a tick's next event and the deepest and shallowest bins need no pass over the
+/// particles.
+struct Schedule {
+    occupancy: [usize; MAX_BIN as usize + 1],
+    wakes: BTreeMap<u64, usize>,
+}
+
+impl Schedule {
+    fn of(phase: &[Phase]) -> Self {
+        let mut out = Schedule {
+            occupancy: [0; MAX_BIN as usize + 1],
+            wakes: BTreeMap::new(),
+        };
+        for ph in phase {
+            out.occupancy[ph.bin as usize] += 1;
+        }
+        out
+    }
+
+    /// Counts a change of bin (`None`: the particle is gone) and of wake tick.
+    fn changed(&mut self, bin: (u32, Option<u32>), wake: (Option<u64>, Option<u64>)) {
+        self.occupancy[bin.0 as usize] -= 1;
+        if let Some(to) = bin.1 {
+            self.occupancy[to as usize] += 1;
+        }
+        if wake.0 == wake.1 {
+            return;
+        }
+        if let Some(old) = wake.0 {
+            let count = self.wakes.get_mut(&old).expect("wake counted");
+            *count -= 1;
+            if *count == 0 {
+                self.wakes.remove(&old);
+            }
+        }
+        if let Some(at) = wake.1 {
+            *self.wakes.entry(at).or_default() += 1;
+        }
+    }
+
+    fn deepest(&self) -> u32 {
+        self.occupancy.iter().rposition(|&c| c > 0).unwrap_or(0) as u32
+    }
+
+    fn shallowest(&self) -> u32 {
+        self.occupancy
+            .iter()
+            .position(|&c| c > 0)
+            .map_or(u32::MAX, |b| b as u32)
+    }
+
+    /// The first tick after `tick` at which a particle has an event (BLOCK_TICKS if there
+    /// is none). A particle of bin n starts its step on a multiple of its step and has an
+    /// event at each half, so at every multiple of ticks(n + 1): the deepest bin's come
+    /// first, unless a wake comes before.
+    fn next_event(&self, tick: u64) -> u64 {
+        if self.occupancy.iter().all(|&c| c == 0) {
+            return BLOCK_TICKS;
+        }
+        let half = ticks(self.deepest() + 1);
+        let regular = (tick / half + 1) * half;
+        self.wakes
+            .keys()
+            .next()
+            .map_or(regular, |&w| w.min(regular))
+    }
 }
 
 impl GasSteps {
@@ -138,6 +209,7 @@ impl GasSteps {
             .map(|(y, k, b)| ([y.clone(), k.clone(), vec![0.0; y.len()], k.clone()], b))
             .unzip();
         let n = p.len();
+        let schedule = Schedule::of(&phase);
         let mut gas = GasSteps {
             id: p.id.clone(),
             phase,
@@ -149,9 +221,25 @@ impl GasSteps {
             x_rate: std::array::from_fn(|_| vec![0.0; n]),
             divv_rate: vec![0.0; n],
             woken: vec![None; n],
+            schedule,
         };
         gas.set_rates(&(0..n).collect::<Vec<_>>(), unit);
         gas
+    }
+
+    /// Moves particle i to `bin`.
+    fn set_bin(&mut self, i: usize, bin: u32) {
+        let wake = self.woken[i];
+        self.schedule
+            .changed((self.phase[i].bin, Some(bin)), (wake, wake));
+        self.phase[i].bin = bin;
+    }
+
+    /// Sets or clears the tick at which particle i ends its step early.
+    fn set_wake(&mut self, i: usize, at: Option<u64>) {
+        let bin = self.phase[i].bin;
+        self.schedule.changed((bin, Some(bin)), (self.woken[i], at));
+        self.woken[i] = at;
     }
 
     /// Sets the rates of the particles `which` for the phase they are now in.
@@ -212,6 +300,10 @@ impl GasSteps {
                 kept
             })
             .collect();
+        for i in (0..keep.len()).filter(|&i| !keep[i]) {
+            self.schedule
+                .changed((self.phase[i].bin, None), (self.woken[i], None));
+        }
         self.rearrange(&Removal::new(&keep));
         Some(keep)
     }
@@ -368,24 +460,48 @@ impl SinkSteps {
     }
 }
 
-/// Per tick: which particles are at a midpoint and which end a step (its end, or its wake
-/// tick).
-fn events(phase: &[Phase], woken: &[Option<u64>], tick: u64) -> (Vec<bool>, Vec<bool>) {
-    phase
-        .par_iter()
-        .zip(woken)
-        .map(|(ph, &w)| {
-            let at_event = ph.next_event() == tick;
-            let end = w == Some(tick) || (at_event && ph.has_k2);
-            (at_event && !end, end)
-        })
-        .unzip()
-}
+/// Particles per task of [`events`].
+const EVENT_CHUNK: usize = 4096;
 
-/// The indices where `flags` holds, in order: the per-particle bookkeeping of a tick runs
-/// over these, so that it costs in proportion to the particles with an event.
-fn indices(flags: &[bool]) -> Vec<usize> {
-    (0..flags.len()).filter(|&i| flags[i]).collect()
+/// A tick's events: which particles are active, and, in order, the indices of those at a
+/// midpoint and of those that end a step (its end, or its wake tick). One pass over the
+/// particles, in chunks whose index lists are joined in order.
+fn events(
+    phase: &[Phase],
+    woken: &[Option<u64>],
+    tick: u64,
+) -> (Vec<bool>, Vec<usize>, Vec<usize>) {
+    let chunks: Vec<(Vec<bool>, Vec<usize>, Vec<usize>)> = phase
+        .par_chunks(EVENT_CHUNK)
+        .zip(woken.par_chunks(EVENT_CHUNK))
+        .enumerate()
+        .map(|(c, (phase, woken))| {
+            let (mut mids, mut ends) = (Vec::new(), Vec::new());
+            let active = (c * EVENT_CHUNK..)
+                .zip(phase.iter().zip(woken))
+                .map(|(i, (ph, &w))| {
+                    let at_event = ph.next_event() == tick;
+                    if w == Some(tick) || (at_event && ph.has_k2) {
+                        ends.push(i);
+                        true
+                    } else if at_event {
+                        mids.push(i);
+                        true
+                    } else {
+                        false
+                    }
+                })
+                .collect();
+            (active, mids, ends)
+        })
+        .collect();
+    let mut out = (Vec::with_capacity(phase.len()), Vec::new(), Vec::new());
+    for (active, mids, ends) in chunks {
+        out.0.extend(active);
+        out.1.extend(mids);
+        out.2.extend(ends);
+    }
+    out
 }
 
 impl Simulation {
@@ -415,31 +531,24 @@ impl Simulation {
                 }
             })
             .collect();
-        let deepest = |phase: &[Phase]| phase.iter().map(|p| p.bin).max().unwrap_or(0);
+        let mut gas = GasSteps::capture(&mut self.parts, &prm, bins, unit);
         let sink_phase = |bin: u32| Phase {
             bin,
             start: 0,
             has_k2: false,
         };
         let sink_bin = if self.state.dt_next > 0.0 {
-            bin_of(self.state.dt_next, length).max(deepest(&bins))
+            bin_of(self.state.dt_next, length).max(gas.schedule.deepest())
         } else {
-            deepest(&bins)
+            gas.schedule.deepest()
         };
-        let mut gas = GasSteps::capture(&mut self.parts, &prm, bins, unit);
         let mut sinks = SinkSteps::capture(&self.parts, sink_phase(sink_bin));
         let mut tick = 0u64;
         let evolve_u = evolves_u(&prm.eos);
         let floor = bin_step(MAX_BIN, length);
         let mut last_report = Instant::now();
         while tick < BLOCK_TICKS {
-            let gas_next = gas
-                .phase
-                .par_iter()
-                .zip(&gas.woken)
-                .map(|(ph, w)| w.map_or(ph.next_event(), |t| t.min(ph.next_event())))
-                .min()
-                .unwrap_or(BLOCK_TICKS);
+            let gas_next = gas.schedule.next_event(tick);
             let have_sinks = !self.parts.sinks.is_empty();
             tick = if have_sinks {
                 gas_next.min(sinks.phase.next_event())
@@ -447,9 +556,7 @@ impl Simulation {
                 gas_next
             };
             let time = t_start + tick as f64 * unit;
-            let (mids, ends) = events(&gas.phase, &gas.woken, tick);
-            let active: Vec<bool> = mids.iter().zip(&ends).map(|(m, e)| m | e).collect();
-            let (mid_idx, end_idx) = (indices(&mids), indices(&ends));
+            let (active, mid_idx, end_idx) = events(&gas.phase, &gas.woken, tick);
             let gas_event = !mid_idx.is_empty() || !end_idx.is_empty();
             gas.predict(&mut self.parts, &prm, tick, unit, gas_event);
             sinks.predict(&mut self.parts, tick, unit);
@@ -475,8 +582,8 @@ impl Simulation {
                     "  t = {time:.6e}  in a block: {:.4} of it, step {}, {n_active} active, deepest bin {} (dt = {:.3e}), rho_max = {rho_max:.3e}",
                     tick as f64 / BLOCK_TICKS as f64,
                     self.state.step,
-                    deepest(&gas.phase),
-                    bin_step(deepest(&gas.phase), length),
+                    gas.schedule.deepest(),
+                    bin_step(gas.schedule.deepest(), length),
                 );
             }
             gas.record_midpoints(&mut self.parts, &prm, &mid_idx, unit);
@@ -503,13 +610,25 @@ impl Simulation {
                 })
                 .collect();
             for (&i, bin) in end_idx.iter().zip(new_bins) {
-                gas.phase[i].bin = bin?;
+                gas.set_bin(i, bin?);
                 // a wake is spent once the particle has ended its step
-                gas.woken[i] = None;
+                gas.set_wake(i, None);
+            }
+            let mut ends = vec![false; active.len()];
+            for &i in &end_idx {
+                ends[i] = true;
             }
             if prm.integrator.neighbour_limiter {
                 let tree = self.tree.as_ref().expect("tree built");
-                limit_steps(tree, &self.parts, &prm.domain, &ends, lists, &mut gas, tick);
+                limit_steps(
+                    tree,
+                    &self.parts,
+                    &prm.domain,
+                    (&ends, &end_idx),
+                    lists,
+                    &mut gas,
+                    tick,
+                );
             }
             gas.restart(&mut self.parts, &prm, &end_idx, tick, unit);
             // the sinks: at their step's midpoint keep k2, at its end choose the next step,
@@ -521,7 +640,6 @@ impl Simulation {
                 sinks.phase.has_k2 = true;
             }
             let mut restart_sinks = None;
-            let mut ends = ends;
             let mut removed = false;
             if have_sinks {
                 // accretion on every tick: gas inside r_acc goes at once, and a sink that
@@ -552,7 +670,7 @@ impl Simulation {
             }
             if let Some(bin) = restart_sinks {
                 // never longer than the shortest gas step, and a divisor of the tick
-                let mut bin = bin.max(deepest(&gas.phase));
+                let mut bin = bin.max(gas.schedule.deepest());
                 while bin < MAX_BIN && !tick.is_multiple_of(ticks(bin)) {
                     bin += 1;
                 }
@@ -602,30 +720,23 @@ fn limit_steps(
     tree: &Tree,
     p: &Particles,
     domain: &Domain,
-    ends: &[bool],
+    (ends, end_idx): (&[bool], &[usize]),
     density_lists: Vec<Option<CandidateList>>,
     gas: &mut GasSteps,
     tick: u64,
 ) {
-    if !ends.contains(&true) {
+    if end_idx.is_empty() {
         return;
     }
-    let GasSteps { phase, woken, .. } = gas;
     // only a particle more than LIMITER_BINS from the shallowest or the deepest bin can be
     // capped or wake a neighbour
-    let (shallowest, deepest) = phase
-        .par_iter()
-        .map(|ph| (ph.bin, ph.bin))
-        .reduce(|| (u32::MAX, 0), |a, b| (a.0.min(b.0), a.1.max(b.1)));
-    let all_ends = ends;
-    let ends: Vec<bool> = ends
-        .par_iter()
-        .zip(phase.par_iter())
-        .map(|(&e, ph)| {
-            e && (ph.bin > shallowest + LIMITER_BINS || ph.bin + LIMITER_BINS < deepest)
-        })
-        .collect();
-    let ends = &ends[..];
+    let (shallowest, deepest) = (gas.schedule.shallowest(), gas.schedule.deepest());
+    let mut limited = vec![false; ends.len()];
+    for &i in end_idx {
+        let bin = gas.phase[i].bin;
+        limited[i] = bin > shallowest + LIMITER_BINS || bin + LIMITER_BINS < deepest;
+    }
+    let limited = &limited[..];
     // the density pass's lists cover these pairs where it kept them
     let lists: Vec<Option<CandidateList>> = tree
         .groups
@@ -633,7 +744,7 @@ fn limit_steps(
         .zip(density_lists)
         .map(|(&g, kept)| {
             let node = &tree.nodes[g];
-            if !ends[node.start..node.end].iter().any(|&e| e) {
+            if !limited[node.start..node.end].iter().any(|&e| e) {
                 return None;
             }
             kept.or_else(|| Some(find(tree, p, domain, g, Search::Mutual { margin: 1.0 })))
@@ -654,7 +765,7 @@ fn limit_steps(
             let cands = Candidates::build(bump, list, tree, p, domain, g);
             let periods = cands.periods(domain, node.half(), 2.0 * node.hmax.max(cands.hmax()));
             let mut reached = Reached::new_in(bump, &cands);
-            for a in (node.start..node.end).filter(|&a| ends[a]) {
+            for a in (node.start..node.end).filter(|&a| limited[a]) {
                 let xa = cands.relative(p, domain, a);
                 cands.reach::<Simd>(xa, p.h[a], Reach::Mutual, &periods, &mut reached);
                 let start = out.near.len();
@@ -673,10 +784,10 @@ fn limit_steps(
     for _ in 0..LIMITER_PASSES {
         let mut changed = false;
         for (a, near) in each() {
-            let deepest = near.iter().map(|&b| phase[b].bin).max().unwrap_or(0);
-            let bin = phase[a].bin.max(deepest.saturating_sub(LIMITER_BINS));
-            changed |= bin != phase[a].bin;
-            phase[a].bin = bin;
+            let deepest = near.iter().map(|&b| gas.phase[b].bin).max().unwrap_or(0);
+            let bin = gas.phase[a].bin.max(deepest.saturating_sub(LIMITER_BINS));
+            changed |= bin != gas.phase[a].bin;
+            gas.set_bin(a, bin);
         }
         if !changed {
             break;
@@ -684,14 +795,14 @@ fn limit_steps(
     }
     for (a, near) in each() {
         for &b in near {
-            let target = phase[a].bin.saturating_sub(LIMITER_BINS);
-            if !all_ends[b] && phase[b].bin < target {
+            let target = gas.phase[a].bin.saturating_sub(LIMITER_BINS);
+            if !ends[b] && gas.phase[b].bin < target {
                 // the first tick after this one on the target bin's grid, if the step of b
                 // does not end by then anyway
                 let at = (tick / ticks(target) + 1) * ticks(target);
-                let scheduled = phase[b].start + ticks(phase[b].bin);
+                let scheduled = gas.phase[b].start + ticks(gas.phase[b].bin);
                 if at < scheduled {
-                    woken[b] = Some(woken[b].map_or(at, |t| t.min(at)));
+                    gas.set_wake(b, Some(gas.woken[b].map_or(at, |t| t.min(at))));
                 }
             }
         }
@@ -716,6 +827,130 @@ mod tests {
         assert_eq!(next_bin(0, 8.0, 0, length), 0);
         // a step cut short (woken) deepens until its step divides the tick
         assert_eq!(next_bin(3, step(3), ticks(3) + ticks(6), length), 6);
+    }
+
+    /// Particles that change bins by the sphNG rules, are woken as the limiter wakes them
+    /// and are removed now and then, through a block: at every tick the schedule's next
+    /// event and deepest and shallowest bins are those of a pass over the particles.
+    #[test]
+    fn the_schedule_follows_the_particles_through_a_block() {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut random = move |n: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % n
+        };
+        let length = 1.0;
+        let mut phase: Vec<Phase> = (0..400)
+            .map(|i| Phase {
+                bin: 2 + i % 9,
+                start: 0,
+                has_k2: false,
+            })
+            .collect();
+        let mut woken: Vec<Option<u64>> = vec![None; phase.len()];
+        let mut schedule = Schedule::of(&phase);
+        let (mut tick, mut ticks_seen, mut wakes_seen) = (0, 0, 0);
+        while tick < BLOCK_TICKS {
+            let scan = phase
+                .iter()
+                .zip(&woken)
+                .map(|(ph, w)| w.map_or(ph.next_event(), |t| t.min(ph.next_event())))
+                .min()
+                .unwrap_or(BLOCK_TICKS);
+            assert_eq!(schedule.next_event(tick), scan, "after tick {tick}");
+            let bins = |phase: &[Phase]| phase.iter().map(|ph| ph.bin).collect::<Vec<_>>();
+            let (deepest, shallowest) = (
+                bins(&phase).into_iter().max(),
+                bins(&phase).into_iter().min(),
+            );
+            assert_eq!(schedule.deepest(), deepest.unwrap_or(0));
+            assert_eq!(schedule.shallowest(), shallowest.unwrap_or(u32::MAX));
+            tick = scan;
+            ticks_seen += 1;
+            let (active, mids, ends) = events(&phase, &woken, tick);
+            assert!(mids.iter().chain(&ends).all(|&i| active[i]));
+            assert_eq!(
+                mids.len() + ends.len(),
+                active.iter().filter(|&&a| a).count()
+            );
+            for &i in &mids {
+                phase[i].has_k2 = true;
+            }
+            for &i in &ends {
+                // wanted steps from a tenth to three times the step, none below bin 16
+                let step = bin_step(phase[i].bin, length);
+                let factor = [0.1, 0.5, 1.0, 3.0][random(4) as usize];
+                let wanted = (factor * step).max(bin_step(16, length));
+                let bin = next_bin(phase[i].bin, wanted, tick, length);
+                schedule.changed((phase[i].bin, Some(bin)), (woken[i], None));
+                phase[i] = Phase {
+                    bin,
+                    start: tick,
+                    has_k2: false,
+                };
+                woken[i] = None;
+            }
+            // a neighbour of an end in a bin more than two shallower is woken
+            if let Some(&a) = ends.first() {
+                let b = random(phase.len() as u64) as usize;
+                let target = phase[a].bin.saturating_sub(LIMITER_BINS);
+                if !ends.contains(&b) && phase[b].bin < target {
+                    let at = (tick / ticks(target) + 1) * ticks(target);
+                    if at < phase[b].start + ticks(phase[b].bin) {
+                        let wake = Some(woken[b].map_or(at, |t| t.min(at)));
+                        schedule.changed((phase[b].bin, Some(phase[b].bin)), (woken[b], wake));
+                        woken[b] = wake;
+                        wakes_seen += 1;
+                    }
+                }
+            }
+            // accretion, of a particle of the deepest bin (which can leave a wake before
+            // any regular event)
+            if random(400) == 0 {
+                let deepest = bins(&phase).into_iter().max().unwrap_or(0);
+                let Some(i) = phase.iter().position(|ph| ph.bin == deepest) else {
+                    break;
+                };
+                schedule.changed((phase[i].bin, None), (woken[i], None));
+                phase.remove(i);
+                woken.remove(i);
+            }
+        }
+        assert!(
+            ticks_seen > 1000 && wakes_seen > 10,
+            "{ticks_seen} ticks, {wakes_seen} wakes"
+        );
+        eprintln!(
+            "{ticks_seen} ticks, {wakes_seen} wakes, {} left",
+            phase.len()
+        );
+        assert!(phase
+            .iter()
+            .all(|ph| ph.start + ticks(ph.bin) == BLOCK_TICKS || ph.start == BLOCK_TICKS));
+    }
+
+    /// A wake that comes before every regular event: the deep particle that woke its
+    /// neighbour is accreted.
+    #[test]
+    fn a_wake_can_be_the_next_event() {
+        let phase = |bin| Phase {
+            bin,
+            start: 0,
+            has_k2: false,
+        };
+        let mut schedule = Schedule::of(&[phase(10), phase(4)]);
+        assert_eq!(schedule.next_event(0), ticks(11));
+        schedule.changed((4, Some(4)), (None, Some(ticks(8))));
+        schedule.changed((10, None), (None, None));
+        assert_eq!((schedule.deepest(), schedule.shallowest()), (4, 4));
+        assert_eq!(schedule.next_event(0), ticks(8));
+        // it ends there, on the grid of bin 8 at the coarsest
+        schedule.changed((4, Some(8)), (Some(ticks(8)), None));
+        assert_eq!(schedule.next_event(ticks(8)), ticks(8) + ticks(9));
+        schedule.changed((8, None), (None, None));
+        assert_eq!(schedule.next_event(ticks(8)), BLOCK_TICKS);
     }
 
     #[test]
