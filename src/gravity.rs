@@ -218,19 +218,20 @@ impl<'b> NodeList<'b> {
         self.index.push(node);
     }
 
-    /// Fills in the nodes' fields and pads to whole batches of massless nodes far away.
+    /// Fills in the nodes' fields and pads to whole batches of massless nodes far away: the
+    /// columns sized once, then each node's row copied across them.
     fn finish<L: Lane>(&mut self, fields: &[[f64; NODE_FIELDS]]) {
-        for &n in &self.index {
-            for (field, &value) in self.fields.iter_mut().zip(&fields[n]) {
-                field.push(value);
-            }
+        let padded = self.index.len().next_multiple_of(L::WIDTH);
+        for d in 0..3 {
+            self.pos[d].resize(padded, FAR);
         }
-        while !self.pos[0].len().is_multiple_of(L::WIDTH) {
-            for d in 0..3 {
-                self.pos[d].push(FAR);
-            }
-            for field in &mut self.fields {
-                field.push(0.0);
+        for field in &mut self.fields {
+            field.resize(padded, 0.0);
+        }
+        let mut columns = self.fields.each_mut().map(|f| f.as_mut_slice());
+        for (i, &n) in self.index.iter().enumerate() {
+            for (column, &value) in columns.iter_mut().zip(&fields[n]) {
+                column[i] = value;
             }
         }
     }
