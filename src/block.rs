@@ -18,7 +18,7 @@ use crate::integrator::{
     bin_of, bin_step, evolved, initial_particle_step, sink_error_step, wanted_step, Bounds, F21,
     F22, MAX_BIN, U_SLOT,
 };
-use crate::neighbours::{find, CandidateList, Candidates, Reach, Reached, Search};
+use crate::neighbours::{find, CandidateList, Candidates, Reach, Reached, Search, SearchBox};
 use crate::params::{Domain, RunParams};
 use crate::particles::{Active, Particles, Rearrangement, Removal, Reorder};
 use crate::simulation::{evaluate, stall_hint, Simulation};
@@ -747,7 +747,16 @@ fn limit_steps(
             if !limited[node.start..node.end].iter().any(|&e| e) {
                 return None;
             }
-            kept.or_else(|| Some(find(tree, p, domain, g, Search::Mutual { margin: 1.0 })))
+            kept.or_else(|| {
+                let target = SearchBox::active(tree, p, g, Active::Only(limited));
+                Some(find(
+                    tree,
+                    p,
+                    domain,
+                    target,
+                    Search::Mutual { margin: 1.0 },
+                ))
+            })
         })
         .collect();
     // the neighbours of every particle that ends a step, per group

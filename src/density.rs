@@ -4,7 +4,7 @@
 //! sums over b with r_ab < 2h_a and writes only its own slots.
 
 use crate::error::{Error, Result};
-use crate::neighbours::{find, CandidateList, Candidates, Reach, Reached, Search};
+use crate::neighbours::{find, CandidateList, Candidates, Reach, Reached, Search, SearchBox};
 use crate::params::{DensityParams, Domain};
 use crate::particles::{Active, Particles};
 use crate::tree::Tree;
@@ -73,7 +73,6 @@ pub fn compute_density<L: Lane>(
     softening: bool,
     active: Active,
 ) -> Result<(DensityStats, Vec<Option<CandidateList>>)> {
-    let h_before = parts.h.clone();
     let solved: Vec<(Vec<Converged>, Option<CandidateList>)> = {
         let parts = &*parts;
         tree.groups
@@ -98,6 +97,7 @@ pub fn compute_density<L: Lane>(
         ..Default::default()
     };
     let mut neighbour_sum = 0usize;
+    let mut grew_past_margin = false;
     let (groups, mut lists): (Vec<_>, Vec<_>) = solved.into_iter().unzip();
     for (&g, out) in tree.groups.iter().zip(&groups) {
         let node = &tree.nodes[g];
@@ -105,6 +105,7 @@ pub fn compute_density<L: Lane>(
             if !active.has(i) {
                 continue;
             }
+            grew_past_margin |= c.h > REACH_MARGIN * parts.h[i];
             parts.h[i] = c.h;
             parts.rho[i] = c.rho;
             parts.omega[i] = c.omega;
@@ -124,11 +125,6 @@ pub fn compute_density<L: Lane>(
         stats.neighbours_min = 0;
     }
     stats.neighbours_mean = neighbour_sum as f64 / active.count(parts.len()).max(1) as f64;
-    let grew_past_margin = parts
-        .h
-        .iter()
-        .zip(&h_before)
-        .any(|(h, h0)| *h > REACH_MARGIN * h0);
     if grew_past_margin {
         lists.iter_mut().for_each(|l| *l = None);
     }
@@ -159,6 +155,8 @@ fn solve_group<L: Lane, const SOFTENING: bool>(
         })
         .collect();
     let half_box = domain.size().map(|s| 0.5 * s);
+    // the walks serve the active members alone
+    let target = SearchBox::active(tree, parts, group, active);
     let mut first_walk = true;
     loop {
         let h_need = state
@@ -181,12 +179,12 @@ fn solve_group<L: Lane, const SOFTENING: bool>(
             let margin = Search::Mutual {
                 margin: REACH_MARGIN,
             };
-            let radius = 2.0 * REACH_MARGIN * node.hmax.max(h_need);
-            (find(tree, parts, domain, group, margin), radius)
+            let radius = 2.0 * REACH_MARGIN * target.hmax.max(h_need);
+            (find(tree, parts, domain, target, margin), radius)
         } else {
             let radius = 2.0 * h_need * REACH_MARGIN;
             (
-                find(tree, parts, domain, group, Search::Radius(radius)),
+                find(tree, parts, domain, target, Search::Radius(radius)),
                 radius,
             )
         };

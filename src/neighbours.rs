@@ -39,21 +39,67 @@ pub struct CandidateList {
     pub run_ends: Vec<usize>,
 }
 
-/// Walks the tree once for the group held by node `group`: every particle that may pair
-/// with one of the group's under `search`, tested against the group's box.
+/// The box a walk tests candidates against: a group's own box and h_max, or, where only
+/// some of its particles need pairs, the bounding box and largest h of those alone. The
+/// cache keeps the group's frame either way, so their neighbours, and every sum over
+/// them, come out the same; only candidates that none of them reaches drop out.
+#[derive(Clone, Copy, Debug)]
+pub struct SearchBox {
+    pub centre: [f64; 3],
+    pub half: [f64; 3],
+    pub hmax: f64,
+}
+
+impl SearchBox {
+    /// The whole group's: node `group`'s box and h_max.
+    pub fn group(tree: &Tree, group: usize) -> Self {
+        let g = &tree.nodes[group];
+        SearchBox {
+            centre: g.centre(),
+            half: g.half(),
+            hmax: g.hmax,
+        }
+    }
+
+    /// The box and largest h of the `active` particles of node `group` (the whole
+    /// group's when all of them are, or none).
+    pub fn active(tree: &Tree, parts: &Particles, group: usize, active: Active) -> Self {
+        let g = &tree.nodes[group];
+        let (mut lo, mut hi, mut hmax) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3], 0.0f64);
+        let mut some = 0;
+        for i in (g.start..g.end).filter(|&i| active.has(i)) {
+            some += 1;
+            for d in 0..3 {
+                lo[d] = lo[d].min(parts.pos[d][i]);
+                hi[d] = hi[d].max(parts.pos[d][i]);
+            }
+            hmax = hmax.max(parts.h[i]);
+        }
+        if some == 0 || some == g.end - g.start {
+            return Self::group(tree, group);
+        }
+        SearchBox {
+            centre: std::array::from_fn(|d| 0.5 * (lo[d] + hi[d])),
+            half: std::array::from_fn(|d| 0.5 * (hi[d] - lo[d])),
+            hmax,
+        }
+    }
+}
+
+/// Walks the tree once for the particles in `target`: every particle that may pair with
+/// one of them under `search`, tested against the target's box.
 pub fn find(
     tree: &Tree,
     parts: &Particles,
     domain: &Domain,
-    group: usize,
+    target: SearchBox,
     search: Search,
 ) -> CandidateList {
-    let g = &tree.nodes[group];
-    let (gc, gh) = (g.centre(), g.half());
+    let (gc, gh) = (target.centre, target.half);
     let size = domain.size();
     let reach = |hmax: f64| match search {
         Search::Radius(r) => r,
-        Search::Mutual { margin } => 2.0 * margin * g.hmax.max(hmax),
+        Search::Mutual { margin } => 2.0 * margin * target.hmax.max(hmax),
     };
     let mut list = CandidateList::default();
     let mut node = 0;
@@ -203,7 +249,7 @@ pub fn gather<'b>(
     group: usize,
     search: Search,
 ) -> Candidates<'b> {
-    let list = find(tree, parts, domain, group, search);
+    let list = find(tree, parts, domain, SearchBox::group(tree, group), search);
     Candidates::build(bump, &list, tree, parts, domain, group)
 }
 
@@ -231,7 +277,14 @@ pub fn complete_lists(
             .map(|(&g, l)| match l {
                 Some(l) => Some(l.clone()),
                 None if is_active(g) => {
-                    Some(find(tree, parts, domain, g, Search::Mutual { margin: 1.0 }))
+                    let target = SearchBox::active(tree, parts, g, active);
+                    Some(find(
+                        tree,
+                        parts,
+                        domain,
+                        target,
+                        Search::Mutual { margin: 1.0 },
+                    ))
                 }
                 None => None,
             })

@@ -3,9 +3,9 @@
 mod common;
 use bumpalo::Bump;
 use common::*;
-use lodestar::neighbours::{gather, Reach, Reached, Search};
+use lodestar::neighbours::{find, gather, Candidates, Reach, Reached, Search, SearchBox};
 use lodestar::params::Domain;
-use lodestar::particles::Particles;
+use lodestar::particles::{Active, Particles};
 use lodestar::simulation::Simulation;
 use lodestar::tree::wrap;
 use lodestar_kernels::Simd;
@@ -28,7 +28,7 @@ fn check_against_brute_force(sim: &mut Simulation) {
     let d = sim.params.domain;
     let tree = sim.tree().clone();
     let bump = Bump::new();
-    let mut checked = 0usize;
+    let (mut checked, mut fewer) = (0usize, 0usize);
     for (k, &g) in tree.groups.iter().enumerate() {
         if k % 3 != 0 {
             continue;
@@ -54,6 +54,42 @@ fn check_against_brute_force(sim: &mut Simulation) {
             list.sort_unstable();
             list
         };
+        // with the first members (along the Morton curve) and every seventh active, the
+        // walk around those alone gives each of them the same neighbours in the same order
+        // (so the same sums), from fewer candidates
+        let flags: Vec<bool> = (0..p.len())
+            .map(|i| {
+                (node.start..node.start + 24).contains(&i)
+                    || (node.start..node.end).contains(&i) && i % 7 == 0 && k % 2 == 1
+            })
+            .collect();
+        let target = SearchBox::active(&tree, p, g, Active::Only(&flags));
+        let list = find(&tree, p, &d, target, Search::Mutual { margin: 1.0 });
+        let part = Candidates::build(&bump, &list, &tree, p, &d, g);
+        let part_periods = part.periods(&d, node.half(), 2.0 * node.hmax.max(part.hmax()));
+        let mut part_reached = Reached::new_in(&bump, &part);
+        let mut full_reached = Reached::new_in(&bump, &mutual);
+        for a in (node.start..node.end).filter(|&a| flags[a]) {
+            mutual.reach::<Simd>(
+                mutual.relative(p, &d, a),
+                p.h[a],
+                Reach::Mutual,
+                &periods,
+                &mut full_reached,
+            );
+            part.reach::<Simd>(
+                part.relative(p, &d, a),
+                p.h[a],
+                Reach::Mutual,
+                &part_periods,
+                &mut part_reached,
+            );
+            let full: Vec<usize> = full_reached.indices(&mutual).collect();
+            let only: Vec<usize> = part_reached.indices(&part).collect();
+            assert_eq!(only, full, "neighbours of {a} from the active box");
+        }
+        assert!(list.idx.len() <= m.len());
+        fewer += usize::from(list.idx.len() < m.len());
         for a in node.start..node.end {
             let lists = [
                 (compacted(a, Reach::Mutual, true), true),
@@ -85,6 +121,7 @@ fn check_against_brute_force(sim: &mut Simulation) {
         }
     }
     assert!(checked > 1000);
+    assert!(fewer > 0, "no partly active group had fewer candidates");
 }
 
 #[test]
