@@ -17,6 +17,20 @@ fn sep2(p: &Particles, d: &Domain, i: usize, j: usize) -> f64 {
         .sum()
 }
 
+/// Particle a's neighbours under the mutual rule in a group's cache, in cache order.
+fn mutual_neighbours(
+    cands: &Candidates,
+    periods: &[Option<(f64, f64)>; 3],
+    reached: &mut Reached,
+    p: &Particles,
+    d: &Domain,
+    a: usize,
+) -> Vec<usize> {
+    let xa = cands.relative(p, d, a);
+    cands.reach::<Simd>(xa, p.h[a], Reach::Mutual, periods, reached);
+    reached.indices(cands).collect()
+}
+
 /// Every b with r_ab < 2 max(h_a, h_b) (Mutual) or < 2h_a (Radius) is a candidate of a's
 /// group, and each particle's compacted list (`Candidates::reach`, SIMD and scalar) holds
 /// exactly its neighbours (pairs within 1e-9 of the boundary are not judged).
@@ -70,22 +84,8 @@ fn check_against_brute_force(sim: &mut Simulation) {
         let mut part_reached = Reached::new_in(&bump, &part);
         let mut full_reached = Reached::new_in(&bump, &mutual);
         for a in (node.start..node.end).filter(|&a| flags[a]) {
-            mutual.reach::<Simd>(
-                mutual.relative(p, &d, a),
-                p.h[a],
-                Reach::Mutual,
-                &periods,
-                &mut full_reached,
-            );
-            part.reach::<Simd>(
-                part.relative(p, &d, a),
-                p.h[a],
-                Reach::Mutual,
-                &part_periods,
-                &mut part_reached,
-            );
-            let full: Vec<usize> = full_reached.indices(&mutual).collect();
-            let only: Vec<usize> = part_reached.indices(&part).collect();
+            let full = mutual_neighbours(&mutual, &periods, &mut full_reached, p, &d, a);
+            let only = mutual_neighbours(&part, &part_periods, &mut part_reached, p, &d, a);
             assert_eq!(only, full, "neighbours of {a} from the active box");
         }
         assert!(list.idx.len() <= m.len());
