@@ -153,24 +153,28 @@ impl Schedule {
         out
     }
 
-    /// Counts a change of bin (`None`: the particle is gone) and of wake tick.
-    fn changed(&mut self, bin: (u32, Option<u32>), wake: (Option<u64>, Option<u64>)) {
-        self.occupancy[bin.0 as usize] -= 1;
-        if let Some(to) = bin.1 {
+    /// Counts a particle's move from bin `from` to `to` (`None`: it is gone).
+    fn moved(&mut self, from: u32, to: Option<u32>) {
+        self.occupancy[from as usize] -= 1;
+        if let Some(to) = to {
             self.occupancy[to as usize] += 1;
         }
-        if wake.0 == wake.1 {
+    }
+
+    /// Counts a change of a particle's wake tick from `old` to `new`.
+    fn rewoken(&mut self, old: Option<u64>, new: Option<u64>) {
+        if old == new {
             return;
         }
-        if let Some(old) = wake.0 {
+        if let Some(old) = old {
             let count = self.wakes.get_mut(&old).expect("wake counted");
             *count -= 1;
             if *count == 0 {
                 self.wakes.remove(&old);
             }
         }
-        if let Some(at) = wake.1 {
-            *self.wakes.entry(at).or_default() += 1;
+        if let Some(new) = new {
+            *self.wakes.entry(new).or_default() += 1;
         }
     }
 
@@ -229,16 +233,13 @@ impl GasSteps {
 
     /// Moves particle i to `bin`.
     fn set_bin(&mut self, i: usize, bin: u32) {
-        let wake = self.woken[i];
-        self.schedule
-            .changed((self.phase[i].bin, Some(bin)), (wake, wake));
+        self.schedule.moved(self.phase[i].bin, Some(bin));
         self.phase[i].bin = bin;
     }
 
     /// Sets or clears the tick at which particle i ends its step early.
     fn set_wake(&mut self, i: usize, at: Option<u64>) {
-        let bin = self.phase[i].bin;
-        self.schedule.changed((bin, Some(bin)), (self.woken[i], at));
+        self.schedule.rewoken(self.woken[i], at);
         self.woken[i] = at;
     }
 
@@ -301,8 +302,8 @@ impl GasSteps {
             })
             .collect();
         for i in (0..keep.len()).filter(|&i| !keep[i]) {
-            self.schedule
-                .changed((self.phase[i].bin, None), (self.woken[i], None));
+            self.schedule.moved(self.phase[i].bin, None);
+            self.schedule.rewoken(self.woken[i], None);
         }
         self.rearrange(&Removal::new(&keep));
         Some(keep)
@@ -869,11 +870,8 @@ mod tests {
                 .min()
                 .unwrap_or(BLOCK_TICKS);
             assert_eq!(schedule.next_event(tick), scan, "after tick {tick}");
-            let bins = |phase: &[Phase]| phase.iter().map(|ph| ph.bin).collect::<Vec<_>>();
-            let (deepest, shallowest) = (
-                bins(&phase).into_iter().max(),
-                bins(&phase).into_iter().min(),
-            );
+            let deepest = phase.iter().map(|ph| ph.bin).max();
+            let shallowest = phase.iter().map(|ph| ph.bin).min();
             assert_eq!(schedule.deepest(), deepest.unwrap_or(0));
             assert_eq!(schedule.shallowest(), shallowest.unwrap_or(u32::MAX));
             tick = scan;
@@ -893,7 +891,8 @@ mod tests {
                 let factor = [0.1, 0.5, 1.0, 3.0][random(4) as usize];
                 let wanted = (factor * step).max(bin_step(16, length));
                 let bin = next_bin(phase[i].bin, wanted, tick, length);
-                schedule.changed((phase[i].bin, Some(bin)), (woken[i], None));
+                schedule.moved(phase[i].bin, Some(bin));
+                schedule.rewoken(woken[i], None);
                 phase[i] = Phase {
                     bin,
                     start: tick,
@@ -909,7 +908,7 @@ mod tests {
                     let at = (tick / ticks(target) + 1) * ticks(target);
                     if at < phase[b].start + ticks(phase[b].bin) {
                         let wake = Some(woken[b].map_or(at, |t| t.min(at)));
-                        schedule.changed((phase[b].bin, Some(phase[b].bin)), (woken[b], wake));
+                        schedule.rewoken(woken[b], wake);
                         woken[b] = wake;
                         wakes_seen += 1;
                     }
@@ -918,11 +917,12 @@ mod tests {
             // accretion, of a particle of the deepest bin (which can leave a wake before
             // any regular event)
             if random(400) == 0 {
-                let deepest = bins(&phase).into_iter().max().unwrap_or(0);
+                let deepest = phase.iter().map(|ph| ph.bin).max().unwrap_or(0);
                 let Some(i) = phase.iter().position(|ph| ph.bin == deepest) else {
                     break;
                 };
-                schedule.changed((phase[i].bin, None), (woken[i], None));
+                schedule.moved(phase[i].bin, None);
+                schedule.rewoken(woken[i], None);
                 phase.remove(i);
                 woken.remove(i);
             }
@@ -930,10 +930,6 @@ mod tests {
         assert!(
             ticks_seen > 1000 && wakes_seen > 10,
             "{ticks_seen} ticks, {wakes_seen} wakes"
-        );
-        eprintln!(
-            "{ticks_seen} ticks, {wakes_seen} wakes, {} left",
-            phase.len()
         );
         assert!(phase
             .iter()
@@ -951,14 +947,15 @@ mod tests {
         };
         let mut schedule = Schedule::of(&[phase(10), phase(4)]);
         assert_eq!(schedule.next_event(0), ticks(11));
-        schedule.changed((4, Some(4)), (None, Some(ticks(8))));
-        schedule.changed((10, None), (None, None));
+        schedule.rewoken(None, Some(ticks(8)));
+        schedule.moved(10, None);
         assert_eq!((schedule.deepest(), schedule.shallowest()), (4, 4));
         assert_eq!(schedule.next_event(0), ticks(8));
         // it ends there, on the grid of bin 8 at the coarsest
-        schedule.changed((4, Some(8)), (Some(ticks(8)), None));
+        schedule.moved(4, Some(8));
+        schedule.rewoken(Some(ticks(8)), None);
         assert_eq!(schedule.next_event(ticks(8)), ticks(8) + ticks(9));
-        schedule.changed((8, None), (None, None));
+        schedule.moved(8, None);
         assert_eq!(schedule.next_event(ticks(8)), BLOCK_TICKS);
     }
 
