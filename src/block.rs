@@ -15,8 +15,8 @@
 use crate::eos::evolves_u;
 use crate::error::{Error, Result};
 use crate::integrator::{
-    bin_of, bin_step, evolved, initial_particle_step, sink_error_step, wanted_step, Bounds, F21,
-    F22, MAX_BIN, U_SLOT,
+    bin_of, bin_step, evolved, initial_particle_step, read_beyond_forces, sink_error_step,
+    wanted_step, Bounds, F21, F22, MAX_BIN, U_SLOT,
 };
 use crate::neighbours::{find, CandidateList, Candidates, Reach, Reached, Search, SearchBox};
 use crate::params::{Domain, RunParams};
@@ -309,12 +309,14 @@ impl GasSteps {
         Some(keep)
     }
 
-    /// Predicts every particle to `tick`: x, h, ρ(h) and the evolved variables (exactly the
-    /// RKF1(2) predictor at a midpoint and update at an end); with `full` false only x and
-    /// v, for a tick of the sinks alone (their pull and their accretion read nothing else,
-    /// and every prediction starts afresh from the step's start values). This touches every
-    /// particle on every tick and is bound by memory traffic, so it works in chunks whose
-    /// times τ stay in cache while each array of the chunk is predicted.
+    /// Predicts every particle to `tick`: x, h, ρ(h) and the evolved variables that passes
+    /// other than the force pass read ([`read_beyond_forces`]; exactly the RKF1(2) predictor
+    /// at a midpoint and update at an end); with `full` false only x and v, for a tick of
+    /// the sinks alone (their pull and their accretion read nothing else, and every
+    /// prediction starts afresh from the step's start values). The others wait for
+    /// [`GasSteps::predict_for_forces`]. This touches every particle on every tick and is
+    /// bound by memory traffic, so it works in chunks whose times τ stay in cache while
+    /// each array of the chunk is predicted.
     fn predict(&self, p: &mut Particles, prm: &RunParams, tick: u64, unit: f64, full: bool) {
         let tau = |start: usize, len: usize| -> Vec<f64> {
             self.phase[start..start + len]
@@ -355,10 +357,14 @@ impl GasSteps {
                 }
             });
         // the evolved variables (only the velocities on a sinks' tick), chunk by chunk
-        let motion = if full { usize::MAX } else { 3 };
+        let eager = if full {
+            Self::eagerly_predicted(prm)
+        } else {
+            3
+        };
         let n_chunks = p.len().div_ceil(PREDICT_CHUNK);
         let mut chunks: Vec<Vec<(usize, &mut [f64])>> = (0..n_chunks).map(|_| Vec::new()).collect();
-        for (v, (y, _, _)) in evolved(p, prm).into_iter().enumerate().take(motion) {
+        for (v, (y, _, _)) in evolved(p, prm).into_iter().enumerate().take(eager) {
             for (c, ys) in y.chunks_mut(PREDICT_CHUNK).enumerate() {
                 chunks[c].push((v, ys));
             }
@@ -381,6 +387,51 @@ impl GasSteps {
                 }
             }
         });
+    }
+
+    /// How many of the [`evolved`] variables, from the first, [`GasSteps::predict`]
+    /// predicts for every particle: [`read_beyond_forces`] (tests can ask for all of them,
+    /// to hold the rest to the same bits).
+    fn eagerly_predicted(prm: &RunParams) -> usize {
+        #[cfg(test)]
+        if tests::PREDICT_ALL.get() {
+            return usize::MAX;
+        }
+        read_beyond_forces(prm)
+    }
+
+    /// Predicts to `tick` the evolved variables that [`GasSteps::predict`] left to the force
+    /// pass, for the particles `needed` (its candidates, which hold every active particle):
+    /// the same operations, so the same values as predicting them all.
+    fn predict_for_forces(
+        &self,
+        p: &mut Particles,
+        prm: &RunParams,
+        tick: u64,
+        unit: f64,
+        needed: &[usize],
+    ) {
+        let tau: Vec<f64> = needed
+            .par_iter()
+            .map(|&i| self.phase[i].elapsed(tick, unit))
+            .collect();
+        let eager = Self::eagerly_predicted(prm);
+        let lazy: Vec<_> = evolved(p, prm)
+            .into_iter()
+            .zip(&self.vars)
+            .zip(&self.bounds)
+            .skip(eager)
+            .collect();
+        lazy.into_par_iter()
+            .for_each(|(((y, _, _), [y0, _, _, rate]), bounds)| {
+                for (&i, tau) in needed.iter().zip(&tau) {
+                    let value = y0[i] + tau * rate[i];
+                    y[i] = match bounds {
+                        Some((lo, hi)) => value.clamp(*lo, *hi),
+                        None => value,
+                    };
+                }
+            });
     }
 
     /// Keeps the current derivatives of the particles at their midpoint (indices `mids`)
@@ -570,6 +621,7 @@ impl Simulation {
                 self.kernels,
                 &mut self.counters,
                 Active::Only(&active),
+                |p, needed| gas.predict_for_forces(p, &prm, tick, unit, needed),
             )?;
             self.density_stats = stats;
             if self
@@ -822,6 +874,60 @@ fn limit_steps(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::setup::collapse::{collapse, CollapseOptions};
+    use crate::snapshot::IntegratorState;
+    use std::cell::Cell;
+
+    thread_local! {
+        /// Predict every evolved variable of every particle on every gas tick.
+        pub(super) static PREDICT_ALL: Cell<bool> = const { Cell::new(false) };
+    }
+
+    /// A block of the magnetised collapse (field at 45°, so B has two components; cleaning,
+    /// both switches) whose particles sit in several bins: predicting α, B/ρ and ψ only
+    /// for the force pass's candidates gives every particle the same bits as predicting
+    /// them all on every tick, so no other pass reads them of a particle that is not one.
+    #[test]
+    fn predicting_for_the_force_pass_alone_changes_no_bit() {
+        let run = |predict_all: bool| {
+            PREDICT_ALL.set(predict_all);
+            let (mut parts, params, _) = collapse(&CollapseOptions {
+                n_sphere: 2000,
+                theta_deg: 45.0,
+                dt_out_tff: 0.05,
+                ..CollapseOptions::default()
+            })
+            .unwrap();
+            parts.alpha.fill(params.viscosity.alpha);
+            let mut sim = Simulation::new(parts, params, IntegratorState::START);
+            sim.reorder();
+            sim.init_field().unwrap();
+            sim.evaluate().unwrap();
+            let length = sim.params.integrator.dt_max;
+            sim.block(length).unwrap();
+            PREDICT_ALL.set(false);
+            let bins: Vec<u32> = sim.parts.dt.iter().map(|&dt| bin_of(dt, length)).collect();
+            let arrays: Vec<Vec<u64>> = sim
+                .parts
+                .arrays_mut()
+                .into_iter()
+                .map(|a| a.iter().map(|x| x.to_bits()).collect())
+                .collect();
+            (arrays, bins, sim.state.step)
+        };
+        let (lazy, bins, ticks) = run(false);
+        let (all, _, _) = run(true);
+        let (shallowest, deepest) = (bins.iter().min().unwrap(), bins.iter().max().unwrap());
+        println!("{ticks} ticks, bins {shallowest} to {deepest}");
+        assert!(
+            deepest > shallowest,
+            "every particle in one bin: nothing to show"
+        );
+        assert_eq!(lazy.len(), all.len());
+        for (k, (a, b)) in lazy.iter().zip(&all).enumerate() {
+            assert!(a == b, "array {k} of Particles::arrays_mut differs");
+        }
+    }
 
     #[test]
     fn next_bin_follows_the_sphng_rules() {

@@ -7,7 +7,7 @@
 //! antisymmetric to round-off and no thread writes another's slot.
 
 use crate::eos::{evolves_u, pressure_sound_speed};
-use crate::magnetic::{cleaning_speed, magnetosonic_speed, psi_of, FieldDerivatives};
+use crate::magnetic::{cleaning_speed, magnetosonic_speed, psi_of, set_field, FieldDerivatives};
 use crate::neighbours::{complete_lists, map_groups, CandidateList, Candidates, Reach, Reached};
 use crate::params::{Domain, Formalism, MhdParams, PsiForm, RunParams};
 use crate::particles::{Active, Particles};
@@ -92,17 +92,14 @@ fn thermo(parts: &Particles, prm: &RunParams, needed: Option<&[usize]>) -> Therm
     }
 }
 
-/// The candidates of the active groups, each once, in particle order (`None`: all are
-/// active).
-fn candidates_needed(
-    n: usize,
-    lists: &[Option<CandidateList>],
-    active: Active,
-) -> Option<Vec<usize>> {
+/// The active particles and the candidates of the active groups, each once, in particle
+/// order (`None`: all are active).
+fn candidates_needed(lists: &[Option<CandidateList>], active: Active) -> Option<Vec<usize>> {
     match active {
         Active::All => None,
-        Active::Only(_) => {
-            let mut needed = vec![false; n];
+        Active::Only(flags) => {
+            let n = flags.len();
+            let mut needed = flags.to_vec();
             for &j in lists.iter().flatten().flat_map(|l| &l.idx) {
                 needed[j] = true;
             }
@@ -240,8 +237,10 @@ pub struct ForceStats {
 
 /// Computes dv/dt, du/dt, dα/dt and, in MHD runs, d(B/ρ)/dt, dψ/dt, the symmetric and the
 /// difference ∇·B, ∇×B and the next evaluation's α_B of every particle, given the density
-/// pass (and B = ρ (B/ρ) set from it) and the candidate lists it kept (per group; `None`
-/// walks the tree again).
+/// pass and the candidate lists it kept (per group; `None` walks the tree again). With only
+/// some particles active, `predict` first brings the variables that only this pass reads
+/// (α, B/ρ, ψ) to the current time for the particles it will read, the active ones among
+/// them; then B = ρ (B/ρ) is set for those particles (for all when all are active).
 pub fn compute_forces<L: Lane>(
     parts: &mut Particles,
     tree: &Tree,
@@ -249,10 +248,17 @@ pub fn compute_forces<L: Lane>(
     prm: &RunParams,
     lists: &[Option<CandidateList>],
     active: Active,
+    predict: impl FnOnce(&mut Particles, &[usize]),
 ) -> ForceStats {
     let fresh = complete_lists(tree, parts, domain, lists, active);
     let lists = fresh.as_deref().unwrap_or(lists);
-    let needed = candidates_needed(parts.len(), lists, active);
+    let needed = candidates_needed(lists, active);
+    if let Some(needed) = &needed {
+        predict(parts, needed);
+    }
+    if prm.mhd.is_some() {
+        set_field(parts, needed.as_deref());
+    }
     let th = thermo(parts, prm, needed.as_deref());
     let diss = Dissipation {
         alpha_u: if evolves_u(&prm.eos) {

@@ -22,6 +22,14 @@ pub(crate) type Bounds = Option<(f64, f64)>;
 /// Where u sits in the [`evolved`] list when it is evolved: after the three velocities.
 pub(crate) const U_SLOT: usize = 3;
 
+/// How many of the [`evolved`] variables, from the first, a pass other than the force pass
+/// reads of particles that are not active: v (the density pass's ∇·v and curl v, the sinks)
+/// and u when evolved (the sinks' creation test). The rest (α, B/ρ, ψ) only the force pass
+/// reads, of its candidates, so block steps predict them for those alone.
+pub(crate) fn read_beyond_forces(prm: &RunParams) -> usize {
+    U_SLOT + usize::from(evolves_u(&prm.eos))
+}
+
 pub(crate) fn evolved<'p>(
     p: &'p mut Particles,
     prm: &RunParams,

@@ -67,16 +67,23 @@ pub fn carry_psi_over(
     }
 }
 
-/// Sets B = ρ (B/ρ) of every particle from the evolved B/ρ at the converged densities,
-/// before the force pass.
-pub fn set_field(parts: &mut Particles) {
+/// Sets B = ρ (B/ρ) from the evolved B/ρ at the converged densities, before the force
+/// pass: of the particles `only` (in order), or of every particle.
+pub fn set_field(parts: &mut Particles, only: Option<&[usize]>) {
     for d in 0..3 {
         let (bfield, b_rho, rho) = (&mut parts.bfield[d], &parts.b_rho[d], &parts.rho);
-        bfield
-            .par_iter_mut()
-            .zip(b_rho)
-            .zip(rho)
-            .for_each(|((b, br), r)| *b = br * r);
+        match only {
+            None => bfield
+                .par_iter_mut()
+                .zip(b_rho)
+                .zip(rho)
+                .for_each(|((b, br), r)| *b = br * r),
+            Some(only) => {
+                for &i in only {
+                    bfield[i] = b_rho[i] * rho[i];
+                }
+            }
+        }
     }
 }
 

@@ -8,7 +8,7 @@ use crate::evlog::{EvLog, ACCRETION_COLUMNS, COLUMNS, SINK_COLUMNS};
 use crate::force::{compute_forces, ForceStats};
 use crate::gravity::compute_gravity;
 use crate::integrator::{initial_step, next_step, rkf_step};
-use crate::magnetic::{carry_psi_over, set_field};
+use crate::magnetic::carry_psi_over;
 use crate::morton;
 use crate::neighbours::CandidateList;
 use crate::params::{Domain, RunParams};
@@ -58,7 +58,8 @@ pub struct Simulation {
 }
 
 /// Density then forces of the `active` particles at the current state, with the tree
-/// refreshed first. Returns the density pass's statistics and its candidate lists.
+/// refreshed first; `predict` completes the state the force pass reads (see
+/// [`compute_forces`]). Returns the density pass's statistics and its candidate lists.
 pub(crate) fn evaluate(
     tree: &mut Tree,
     parts: &mut Particles,
@@ -66,6 +67,7 @@ pub(crate) fn evaluate(
     kernels: KernelPath,
     counters: &mut Counters,
     active: Active,
+    predict: impl FnOnce(&mut Particles, &[usize]),
 ) -> Result<(DensityStats, Vec<Option<CandidateList>>)> {
     let t0 = Instant::now();
     let sink_sep = Separation::gravity(&params.domain, params.gravity.as_ref());
@@ -90,13 +92,14 @@ pub(crate) fn evaluate(
         }
     };
     tree.refresh_h(parts, active);
-    if params.mhd.is_some() {
-        set_field(parts);
-    }
     let t3 = Instant::now();
     let fs: ForceStats = match kernels {
-        KernelPath::Simd => compute_forces::<Simd>(parts, tree, domain, params, &lists, active),
-        KernelPath::Scalar => compute_forces::<f64>(parts, tree, domain, params, &lists, active),
+        KernelPath::Simd => {
+            compute_forces::<Simd>(parts, tree, domain, params, &lists, active, predict)
+        }
+        KernelPath::Scalar => {
+            compute_forces::<f64>(parts, tree, domain, params, &lists, active, predict)
+        }
     };
     let t4 = Instant::now();
     if let Some(g) = &params.gravity {
@@ -236,6 +239,7 @@ impl Simulation {
             self.kernels,
             &mut self.counters,
             active,
+            |_, _| {},
         )?
         .0;
         Ok(())
@@ -251,7 +255,7 @@ impl Simulation {
         let (params, kernels, counters) = (&self.params, self.kernels, &mut self.counters);
         let mut last_stats = DensityStats::default();
         let mut eval = |p: &mut Particles| {
-            last_stats = evaluate(tree, p, params, kernels, counters, Active::All)?.0;
+            last_stats = evaluate(tree, p, params, kernels, counters, Active::All, |_, _| {})?.0;
             Ok(())
         };
         let wanted = rkf_step(&mut self.parts, &self.params, dt, &mut eval)?;
