@@ -193,8 +193,9 @@ struct Sources<'b> {
     expanded: NodeList<'b>,
 }
 
-/// Accepted nodes, SoA: positions relative to the group centre, and the nodes'
-/// [`lodestar_kernels::gravity::Moments::fields`] once the walk is done.
+/// Accepted nodes, SoA: positions relative to the group centre, and for a list that
+/// every target reads the nodes' [`lodestar_kernels::gravity::Moments::fields`] in columns
+/// once the walk is done.
 struct NodeList<'b> {
     pos: [BVec<'b, f64>; 3],
     /// the nodes (unpadded)
@@ -203,11 +204,14 @@ struct NodeList<'b> {
 }
 
 impl<'b> NodeList<'b> {
-    fn with_capacity_in(n: usize, bump: &'b Bump) -> Self {
+    /// Room for n nodes, with columns for their fields if `columns` (lists that
+    /// [`NodeList::finish`] fills in).
+    fn with_capacity_in(n: usize, columns: bool, bump: &'b Bump) -> Self {
+        let in_columns = if columns { n } else { 0 };
         NodeList {
             pos: std::array::from_fn(|_| BVec::with_capacity_in(n, bump)),
             index: BVec::with_capacity_in(n, bump),
-            fields: std::array::from_fn(|_| BVec::with_capacity_in(n, bump)),
+            fields: std::array::from_fn(|_| BVec::with_capacity_in(in_columns, bump)),
         }
     }
 
@@ -218,13 +222,20 @@ impl<'b> NodeList<'b> {
         self.index.push(node);
     }
 
-    /// Fills in the nodes' fields and pads to whole batches of massless nodes far away: the
-    /// columns sized once, then each node's row copied across them.
-    fn finish<L: Lane>(&mut self, fields: &[[f64; NODE_FIELDS]]) {
+    /// Pads the positions to whole batches with nodes far away.
+    fn pad<L: Lane>(&mut self) {
         let padded = self.index.len().next_multiple_of(L::WIDTH);
         for d in 0..3 {
             self.pos[d].resize(padded, FAR);
         }
+    }
+
+    /// Pads to whole batches of massless nodes far away and fills in the nodes' fields, for
+    /// lists that every target reads: the columns sized once, then each node's row copied
+    /// across them.
+    fn finish<L: Lane>(&mut self, fields: &[[f64; NODE_FIELDS]]) {
+        self.pad::<L>();
+        let padded = self.pos[0].len();
         for field in &mut self.fields {
             field.resize(padded, 0.0);
         }
@@ -236,10 +247,24 @@ impl<'b> NodeList<'b> {
         }
     }
 
-    /// Batch c's nodes.
+    /// Batch c's nodes, from the columns of [`NodeList::finish`].
     #[inline(always)]
     fn node<L: Lane>(&self, c: usize) -> NodeSide<L> {
         NodeSide::from_fields(std::array::from_fn(|k| L::load(&self.fields[k], c)))
+    }
+
+    /// Batch c's nodes read from their rows in `fields`, massless past the end, for a list
+    /// read once (the expansion's): no columns written and read back.
+    #[inline(always)]
+    fn node_of_rows<L: Lane>(&self, fields: &[[f64; NODE_FIELDS]], c: usize) -> NodeSide<L> {
+        const MAX: usize = 8;
+        let mut lanes = [[0.0; MAX]; NODE_FIELDS];
+        for (lane, &n) in self.index[c..].iter().take(L::WIDTH).enumerate() {
+            for (column, &value) in lanes.iter_mut().zip(&fields[n]) {
+                column[lane] = value;
+            }
+        }
+        NodeSide::from_fields(std::array::from_fn(|k| L::load(&lanes[k], 0)))
     }
 }
 
@@ -279,8 +304,8 @@ fn gravity_group<L: Lane>(
         zeta_omega: BVec::with_capacity_in(direct, bump),
         point_pos: std::array::from_fn(|_| BVec::with_capacity_in(points, bump)),
         point_mass: BVec::with_capacity_in(points, bump),
-        nodes: NodeList::with_capacity_in(room(counts.nodes), bump),
-        expanded: NodeList::with_capacity_in(room(counts.expanded), bump),
+        nodes: NodeList::with_capacity_in(room(counts.nodes), true, bump),
+        expanded: NodeList::with_capacity_in(room(counts.expanded), false, bump),
     };
     // the group's particles lie within √(gh·gh) of its centre; a node is expanded when
     // that is below `expansion` times its distance (squares compared)
@@ -369,12 +394,16 @@ fn gravity_group<L: Lane>(
         src.point_mass.push(0.0);
     }
     src.nodes.finish::<L>(fields);
-    src.expanded.finish::<L>(fields);
+    src.expanded.pad::<L>();
     // the far nodes' field about the group centre, at separations centre − centre of mass
     let mut expansion = LocalExpansion::<L>::default();
     for c in (0..src.expanded.pos[0].len()).step_by(L::WIDTH) {
         let d = std::array::from_fn(|k| -L::load(&src.expanded.pos[k], c));
-        node_expansion(d, &src.expanded.node::<L>(c), &mut expansion);
+        node_expansion(
+            d,
+            &src.expanded.node_of_rows::<L>(fields, c),
+            &mut expansion,
+        );
     }
     let expansion = expansion.sum();
     let periods = crate::tree::periods(domain, periodic);
