@@ -21,7 +21,7 @@ use crate::integrator::{
 use crate::neighbours::{find, CandidateList, Candidates, Reach, Reached, Search, SearchBox};
 use crate::params::{Domain, RunParams};
 use crate::particles::{Active, Particles, Rearrangement, Removal, Reorder};
-use crate::simulation::{evaluate, stall_hint, Simulation};
+use crate::simulation::{evaluate, stall_hint, Passes, Simulation};
 use crate::sinks::{accrete, try_create};
 use crate::tree::Tree;
 use bumpalo::Bump;
@@ -618,8 +618,11 @@ impl Simulation {
                 tree,
                 &mut self.parts,
                 &prm,
-                self.kernels,
-                &mut self.counters,
+                Passes {
+                    kernels: self.kernels,
+                    counters: &mut self.counters,
+                    thermo: &mut self.thermo,
+                },
                 Active::Only(&active),
                 |p, needed| gas.predict_for_forces(p, &prm, tick, unit, needed),
             )?;

@@ -18,14 +18,18 @@ use lodestar_kernels::mhd::{fast_speed, mhd_pair, MhdAcc, MhdSide, MhdTerms};
 use lodestar_kernels::Lane;
 use rayon::prelude::*;
 
-/// Per-particle equation-of-state values every pair needs, computed once per evaluation.
-struct Thermo {
+/// Per-particle equation-of-state values every pair needs, computed once per force pass.
+/// Kept from pass to pass (a simulation holds one), so that a block step's pass writes only
+/// the values it reads, those of its candidates, without clearing six arrays over every
+/// particle on every tick; the other entries are whatever an earlier pass left.
+#[derive(Clone, Debug, Default)]
+pub struct Thermo {
     pressure: Vec<f64>,
     c_sound: Vec<f64>,
     rho_inv: Vec<f64>,
     omega_inv: Vec<f64>,
     h_inv: Vec<f64>,
-    /// ψ itself (not ψ/c_h) in MHD runs with cleaning, zero without; empty in hydro runs
+    /// ψ itself (not ψ/c_h) in MHD runs with cleaning, zero without
     psi: Vec<f64>,
 }
 
@@ -38,57 +42,61 @@ fn per_active(out: &mut [f64], active: Active, g: &(dyn Fn(usize) -> f64 + Sync)
     });
 }
 
-/// The values of the particles `needed` lists (every particle if `None`), zero for the
-/// others: a block step's pass reads only the candidates of its active groups.
-fn thermo(parts: &Particles, prm: &RunParams, needed: Option<&[usize]>) -> Thermo {
-    let n = parts.len();
-    let cleaning = prm.mhd.as_ref().filter(|m| m.cleaning);
-    // P, c_s, ψ, 1/ρ, 1/Ω, 1/h
-    let values = |i: usize| -> [f64; 6] {
-        let (pressure, c_sound) = pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i]);
-        let psi = cleaning.map_or(0.0, |mhd| psi_of(parts, i, c_sound, mhd));
-        let h_inv = 1.0 / parts.h[i];
-        [
+impl Thermo {
+    /// Sets the values of the particles `needed` lists (every particle if `None`): a block
+    /// step's pass reads only the candidates of its active groups.
+    fn fill(&mut self, parts: &Particles, prm: &RunParams, needed: Option<&[usize]>) {
+        let n = parts.len();
+        let cleaning = prm.mhd.as_ref().filter(|m| m.cleaning);
+        // P, c_s, ψ, 1/ρ, 1/Ω, 1/h
+        let values = |i: usize| -> [f64; 6] {
+            let (pressure, c_sound) = pressure_sound_speed(&prm.eos, parts.rho[i], parts.u[i]);
+            let psi = cleaning.map_or(0.0, |mhd| psi_of(parts, i, c_sound, mhd));
+            let h_inv = 1.0 / parts.h[i];
+            [
+                pressure,
+                c_sound,
+                psi,
+                1.0 / parts.rho[i],
+                1.0 / parts.omega[i],
+                h_inv,
+            ]
+        };
+        let Thermo {
             pressure,
             c_sound,
-            psi,
-            1.0 / parts.rho[i],
-            1.0 / parts.omega[i],
+            rho_inv,
+            omega_inv,
             h_inv,
-        ]
-    };
-    let mut columns: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0.0; n]);
-    match needed {
-        None => {
-            let [p, c, psi, rho_inv, omega_inv, h_inv] = &mut columns;
-            p.par_iter_mut()
-                .zip(c.par_iter_mut())
-                .zip(psi.par_iter_mut())
-                .zip(rho_inv.par_iter_mut())
-                .zip(omega_inv.par_iter_mut())
-                .zip(h_inv.par_iter_mut())
-                .enumerate()
-                .for_each(|(i, (((((p, c), psi), rho_inv), omega_inv), h_inv))| {
-                    [*p, *c, *psi, *rho_inv, *omega_inv, *h_inv] = values(i);
-                });
+            psi,
+        } = self;
+        let mut columns = [pressure, c_sound, psi, rho_inv, omega_inv, h_inv];
+        for column in &mut columns {
+            column.resize(n, 0.0);
         }
-        Some(list) => {
-            let rows: Vec<[f64; 6]> = list.par_iter().map(|&i| values(i)).collect();
-            for (&i, r) in list.iter().zip(&rows) {
-                for (column, &v) in columns.iter_mut().zip(r) {
-                    column[i] = v;
+        match needed {
+            None => {
+                let [p, c, psi, rho_inv, omega_inv, h_inv] = columns;
+                p.par_iter_mut()
+                    .zip(c.par_iter_mut())
+                    .zip(psi.par_iter_mut())
+                    .zip(rho_inv.par_iter_mut())
+                    .zip(omega_inv.par_iter_mut())
+                    .zip(h_inv.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(i, (((((p, c), psi), rho_inv), omega_inv), h_inv))| {
+                        [*p, *c, *psi, *rho_inv, *omega_inv, *h_inv] = values(i);
+                    });
+            }
+            Some(list) => {
+                let rows: Vec<[f64; 6]> = list.par_iter().map(|&i| values(i)).collect();
+                for (&i, r) in list.iter().zip(&rows) {
+                    for (column, &v) in columns.iter_mut().zip(r) {
+                        column[i] = v;
+                    }
                 }
             }
         }
-    }
-    let [pressure, c_sound, psi, rho_inv, omega_inv, h_inv] = columns;
-    Thermo {
-        pressure,
-        c_sound,
-        psi: if prm.mhd.is_some() { psi } else { Vec::new() },
-        rho_inv,
-        omega_inv,
-        h_inv,
     }
 }
 
@@ -240,16 +248,18 @@ pub struct ForceStats {
 /// pass and the candidate lists it kept (per group; `None` walks the tree again). With only
 /// some particles active, `predict` first brings the variables that only this pass reads
 /// (α, B/ρ, ψ) to the current time for the particles it will read, the active ones among
-/// them; then B = ρ (B/ρ) is set for those particles (for all when all are active).
+/// them; then B = ρ (B/ρ) is set for those particles (for all when all are active). `th`
+/// holds the equation-of-state values between passes.
 pub fn compute_forces<L: Lane>(
     parts: &mut Particles,
     tree: &Tree,
-    domain: &Domain,
     prm: &RunParams,
     lists: &[Option<CandidateList>],
     active: Active,
     predict: impl FnOnce(&mut Particles, &[usize]),
+    th: &mut Thermo,
 ) -> ForceStats {
+    let domain = &prm.domain;
     let fresh = complete_lists(tree, parts, domain, lists, active);
     let lists = fresh.as_deref().unwrap_or(lists);
     let needed = candidates_needed(lists, active);
@@ -259,7 +269,8 @@ pub fn compute_forces<L: Lane>(
     if prm.mhd.is_some() {
         set_field(parts, needed.as_deref());
     }
-    let th = thermo(parts, prm, needed.as_deref());
+    th.fill(parts, prm, needed.as_deref());
+    let th = &*th;
     let diss = Dissipation {
         alpha_u: if evolves_u(&prm.eos) {
             prm.conductivity.alpha_u
@@ -280,7 +291,7 @@ pub fn compute_forces<L: Lane>(
         });
         let ctx = GroupCtx {
             parts,
-            th: &th,
+            th,
             mag: mag.as_ref().map(|(t, p)| (t, *p)),
             tree,
             domain,

@@ -5,7 +5,7 @@ use crate::density::{compute_density, DensityStats};
 use crate::diagnostics::totals;
 use crate::error::{Error, Result};
 use crate::evlog::{EvLog, ACCRETION_COLUMNS, COLUMNS, SINK_COLUMNS};
-use crate::force::{compute_forces, ForceStats};
+use crate::force::{compute_forces, ForceStats, Thermo};
 use crate::gravity::compute_gravity;
 use crate::integrator::{initial_step, next_step, rkf_step};
 use crate::magnetic::carry_psi_over;
@@ -52,9 +52,19 @@ pub struct Simulation {
     /// particles accreted by sinks since the caller last drained this
     pub accretions: Vec<Accretion>,
     pub(crate) tree: Option<Tree>,
+    /// the force pass's equation-of-state values, kept between passes
+    pub(crate) thermo: Thermo,
     /// with block steps, a line on stdout at most this often from inside a block (a block
     /// near sink formation can take many minutes); None for silence
     pub progress_every: Option<Duration>,
+}
+
+/// What the passes of an evaluation use that lives as long as the simulation: the kernels
+/// they run, the counters they add to and the force pass's values kept between passes.
+pub(crate) struct Passes<'a> {
+    pub kernels: KernelPath,
+    pub counters: &'a mut Counters,
+    pub thermo: &'a mut Thermo,
 }
 
 /// Density then forces of the `active` particles at the current state, with the tree
@@ -64,11 +74,15 @@ pub(crate) fn evaluate(
     tree: &mut Tree,
     parts: &mut Particles,
     params: &RunParams,
-    kernels: KernelPath,
-    counters: &mut Counters,
+    passes: Passes,
     active: Active,
     predict: impl FnOnce(&mut Particles, &[usize]),
 ) -> Result<(DensityStats, Vec<Option<CandidateList>>)> {
+    let Passes {
+        kernels,
+        counters,
+        thermo,
+    } = passes;
     let t0 = Instant::now();
     let sink_sep = Separation::gravity(&params.domain, params.gravity.as_ref());
     if !active.any(0..parts.len()) {
@@ -95,10 +109,10 @@ pub(crate) fn evaluate(
     let t3 = Instant::now();
     let fs: ForceStats = match kernels {
         KernelPath::Simd => {
-            compute_forces::<Simd>(parts, tree, domain, params, &lists, active, predict)
+            compute_forces::<Simd>(parts, tree, params, &lists, active, predict, thermo)
         }
         KernelPath::Scalar => {
-            compute_forces::<f64>(parts, tree, domain, params, &lists, active, predict)
+            compute_forces::<f64>(parts, tree, params, &lists, active, predict, thermo)
         }
     };
     let t4 = Instant::now();
@@ -138,6 +152,7 @@ impl Simulation {
             density_stats: DensityStats::default(),
             accretions: Vec::new(),
             tree: None,
+            thermo: Thermo::default(),
             progress_every: None,
         }
     }
@@ -236,8 +251,11 @@ impl Simulation {
             tree,
             &mut self.parts,
             &self.params,
-            self.kernels,
-            &mut self.counters,
+            Passes {
+                kernels: self.kernels,
+                counters: &mut self.counters,
+                thermo: &mut self.thermo,
+            },
             active,
             |_, _| {},
         )?
@@ -253,9 +271,15 @@ impl Simulation {
         self.reorder();
         let tree = self.tree.as_mut().expect("tree built");
         let (params, kernels, counters) = (&self.params, self.kernels, &mut self.counters);
+        let thermo = &mut self.thermo;
         let mut last_stats = DensityStats::default();
         let mut eval = |p: &mut Particles| {
-            last_stats = evaluate(tree, p, params, kernels, counters, Active::All, |_, _| {})?.0;
+            let passes = Passes {
+                kernels,
+                counters: &mut *counters,
+                thermo: &mut *thermo,
+            };
+            last_stats = evaluate(tree, p, params, passes, Active::All, |_, _| {})?.0;
             Ok(())
         };
         let wanted = rkf_step(&mut self.parts, &self.params, dt, &mut eval)?;

@@ -4,7 +4,7 @@
 
 mod common;
 use common::*;
-use lodestar::force::compute_forces;
+use lodestar::force::{compute_forces, Thermo};
 use lodestar::magnetic::cleaning_speed;
 use lodestar::params::{Formalism, RunParams};
 use lodestar::particles::Active;
@@ -232,7 +232,15 @@ fn u11_average_h_reduces_to_standard_for_uniform_h() {
         let lists = vec![None; tree.groups.len()];
         let p = &mut sim.parts;
         p.alpha_b.clone_from(&alpha_b);
-        compute_forces::<Simd>(p, &tree, &prm.domain, &prm, &lists, Active::All, |_, _| {});
+        compute_forces::<Simd>(
+            p,
+            &tree,
+            &prm,
+            &lists,
+            Active::All,
+            |_, _| {},
+            &mut Thermo::default(),
+        );
         results.push((p.acc.clone(), p.dbrho.clone(), p.du.clone()));
     }
     let (std_h, avg_h) = (&results[0], &results[1]);
