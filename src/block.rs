@@ -18,7 +18,7 @@ use crate::integrator::{
     bin_of, bin_step, evolved, initial_particle_step, read_beyond_forces, sink_error_step,
     wanted_step, Bounds, F21, F22, MAX_BIN, U_SLOT,
 };
-use crate::neighbours::{find, CandidateList, Candidates, Reach, Reached, Search, SearchBox};
+use crate::neighbours::{mutual_candidates, CandidateList, Candidates, Reach, Reached};
 use crate::params::{Domain, RunParams};
 use crate::particles::{Active, Particles, Rearrangement, Removal, Reorder};
 use crate::simulation::{evaluate, stall_hint, Passes, Simulation};
@@ -803,16 +803,7 @@ fn limit_steps(
             if !limited[node.start..node.end].iter().any(|&e| e) {
                 return None;
             }
-            kept.or_else(|| {
-                let target = SearchBox::active(tree, p, g, Active::Only(limited));
-                Some(find(
-                    tree,
-                    p,
-                    domain,
-                    target,
-                    Search::Mutual { margin: 1.0 },
-                ))
-            })
+            kept.or_else(|| Some(mutual_candidates(tree, p, domain, g, Active::Only(limited))))
         })
         .collect();
     // the neighbours of every particle that ends a step, per group

@@ -253,6 +253,19 @@ pub fn gather<'b>(
     Candidates::build(bump, &list, tree, parts, domain, group)
 }
 
+/// Every particle that may pair (r < 2 max(h_a, h_b)) with one of the `active` particles
+/// of node `group`: the walk of a group that has no list kept from the density pass.
+pub fn mutual_candidates(
+    tree: &Tree,
+    parts: &Particles,
+    domain: &Domain,
+    group: usize,
+    active: Active,
+) -> CandidateList {
+    let target = SearchBox::active(tree, parts, group, active);
+    find(tree, parts, domain, target, Search::Mutual { margin: 1.0 })
+}
+
 /// Every active group's candidate list for the force pass's pairs: the density pass's, or
 /// a fresh walk where it dropped them; `None` when none is missing (the density pass's
 /// serve as they are).
@@ -276,16 +289,7 @@ pub fn complete_lists(
             .zip(lists)
             .map(|(&g, l)| match l {
                 Some(l) => Some(l.clone()),
-                None if is_active(g) => {
-                    let target = SearchBox::active(tree, parts, g, active);
-                    Some(find(
-                        tree,
-                        parts,
-                        domain,
-                        target,
-                        Search::Mutual { margin: 1.0 },
-                    ))
-                }
+                None if is_active(g) => Some(mutual_candidates(tree, parts, domain, g, active)),
                 None => None,
             })
             .collect()
