@@ -328,6 +328,13 @@ enum Problem {
         /// gas denser than this [code units] forms new sinks (default: none form)
         #[arg(long)]
         rho_crit: Option<f64>,
+        /// the sink alone pulls the gas (the paper: self-gravity on)
+        #[arg(long)]
+        no_self_gravity: bool,
+        /// open space instead of the periodic box [−6, 6]² × [−3, 3], so that gas thrown off
+        /// the cylinder can leave
+        #[arg(long)]
+        open: bool,
         #[arg(long, default_value = "average-h", value_parser = clap::value_parser!(Formalism))]
         formalism: Formalism,
     },
@@ -589,10 +596,23 @@ fn execute(cli: Cli) -> Result<()> {
                     beta,
                     theta,
                     rho_crit,
+                    no_self_gravity,
+                    open,
                     formalism,
-                } => gravity_setup(args, 8000, 10.0, 20.0, |n, t, dt| {
-                    sg::cylinder(n, rotation, beta, theta, rho_crit, t, dt, formalism)
-                })?,
+                } => {
+                    let cylinder = sg::Cylinder {
+                        rotation,
+                        beta,
+                        theta_deg: theta,
+                        rho_crit,
+                        self_gravity: !no_self_gravity,
+                        periodic: !open,
+                        formalism,
+                    };
+                    gravity_setup(args, 8000, 10.0, 20.0, |n, t, dt| {
+                        sg::cylinder(n, &cylinder, t, dt)
+                    })?
+                }
                 Problem::Collapse {
                     out,
                     n_sphere,

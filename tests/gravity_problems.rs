@@ -85,14 +85,17 @@ fn h5_boss_bodenheimer_setup_has_the_published_energy_ratios() {
 fn p1_cylinder_setup_has_the_derived_values() {
     use lodestar::diagnostics::totals;
     use lodestar::params::Formalism;
-    use lodestar::setup::gravity::{cylinder, RotationLaw};
+    use lodestar::setup::gravity::{cylinder, Cylinder, RotationLaw};
     use lodestar::simulation::Simulation;
     use lodestar::snapshot::IntegratorState;
     // v = π/R² (0.788 in the continuum) is printed, not asserted: its energy sits at the
     // inner edge R = 0.5, which a lattice of spacing 0.29 samples only coarsely (0.753)
     for (law, ekin) in [(RotationLaw::OmegaR2, 0.917), (RotationLaw::VR2, f64::NAN)] {
-        let (p, params) =
-            cylinder(8000, law, 8.4, 0.0, None, 10.0, 0.5, Formalism::AverageH).unwrap();
+        let c = Cylinder {
+            rotation: law,
+            ..Cylinder::paper(Formalism::AverageH)
+        };
+        let (p, params) = cylinder(8000, &c, 10.0, 0.5).unwrap();
         let mut sim = Simulation::new(p, params, IntegratorState::START);
         sim.init_field().unwrap();
         sim.evaluate().unwrap();
@@ -116,20 +119,82 @@ fn p1_cylinder_setup_has_the_derived_values() {
         }
     }
     // --theta 90 lays the same field along x, in the disc plane
-    let (p, _) = cylinder(
-        8000,
-        RotationLaw::OmegaR2,
-        8.4,
-        90.0,
-        None,
-        10.0,
-        0.5,
-        Formalism::AverageH,
-    )
-    .unwrap();
+    let c = Cylinder {
+        theta_deg: 90.0,
+        ..Cylinder::paper(Formalism::AverageH)
+    };
+    let (p, _) = cylinder(8000, &c, 10.0, 0.5).unwrap();
     let b = [p.bfield[0][0], p.bfield[1][0], p.bfield[2][0]];
     assert!(
         (b[0] / 3.50e-3 - 1.0).abs() < 0.02 && b[1] == 0.0 && b[2].abs() < 1e-18,
         "B = {b:?}"
     );
+}
+
+/// P1, the paper's contrast (§4.1, Figs 1–2), with the sink alone pulling the gas and in open
+/// space (`setup cylinder --no-self-gravity --open`): with self-gravity the ring that piles up
+/// at R ≈ 1 has Toomre Q ≈ 0.2 and fragments, in both formalisms alike (README). Here the
+/// ring's upper and lower edges hold particles whose h is ~30× that of their densest
+/// neighbours. In the standard form (eqs 19–20) their field energy grows e-fold every ~0.05
+/// from t ≈ 3.5, they are flung off, and the total energy passes zero near t = 3.9 (8172
+/// particles). With average h (eqs 22–23) the total stays negative and, counting the energy
+/// that accretion takes out of the sum, falls at every sample; neither moves the total
+/// momentum by more than a few 1e-3 of the gas's.
+#[test]
+fn p1_cylinder_standard_form_blows_up_and_average_h_does_not() {
+    use lodestar::params::Formalism;
+    use lodestar::setup::gravity::Cylinder;
+    use lodestar::validate::gravity::cylinder_history;
+    let run = |formalism| {
+        let c = Cylinder {
+            self_gravity: false,
+            periodic: false,
+            ..Cylinder::paper(formalism)
+        };
+        cylinder_history(8000, &c, 4.25, 0.05, 0.0).unwrap()
+    };
+    let (average, standard) = (run(Formalism::AverageH), run(Formalism::Standard));
+    let e0 = average[0].etot.abs();
+    for (a, s) in average.iter().zip(&standard).step_by(10) {
+        println!(
+            "t {:.2}: E_tot {:.4} {:.4}, with accreted {:.4} {:.4}, E_mag {:.4} {:.4}, |P| {:.1e} {:.1e}, v_max {:.2} {:.2} (average-h, standard)",
+            a.time, a.etot, s.etot, a.etot_with_accreted, s.etot_with_accreted, a.emag, s.emag, a.momentum, s.momentum, a.v_max, s.v_max
+        );
+    }
+    let last = standard.last().unwrap();
+    println!("standard: E_tot {:.3} at t = {:.2}", last.etot, last.time);
+    assert!(
+        last.etot > 0.0 && last.time < 4.25 - 1e-9,
+        "the standard form's energy stays negative to t = {}",
+        last.time
+    );
+    // before the edges blow up the two forms follow each other
+    let at = |run: &[lodestar::validate::gravity::CylinderSample], t: f64| {
+        run.iter().find(|s| (s.time - t).abs() < 1e-9).unwrap().etot
+    };
+    assert!((at(&average, 3.0) / at(&standard, 3.0) - 1.0).abs() < 0.03);
+    assert!(average.iter().all(|s| s.etot < 0.0));
+    let rise = average
+        .windows(2)
+        .map(|w| w[1].etot_with_accreted - w[0].etot_with_accreted)
+        .fold(f64::MIN, f64::max);
+    println!(
+        "average-h: largest rise of E_tot + accreted between samples {:.2e} |E0|",
+        rise / e0
+    );
+    assert!(rise < 1e-3 * e0, "average-h energy rose by {rise:.3e}");
+    // the total momentum (the paper's Fig. 2: "in practice undetectable" in either form) moves
+    // once accretion breaks the setup's symmetry, through the block steps of the sink and the
+    // gas (measured: 2.6e-3 or 4e-14 in average-h and 4e-14 or 1.9e-3 in standard, as the
+    // particles' order decides which breaks it; ≤ 1.4e-5 with global steps); the gas's
+    // Σ m|v| is about 4
+    let p_max = |run: &[lodestar::validate::gravity::CylinderSample]| {
+        run.iter().map(|s| s.momentum).fold(0.0, f64::max)
+    };
+    println!(
+        "|P| at most {:.2e} (average-h), {:.2e} (standard)",
+        p_max(&average),
+        p_max(&standard)
+    );
+    assert!(p_max(&average) < 1e-2 && p_max(&standard) < 1e-2);
 }

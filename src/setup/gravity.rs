@@ -242,25 +242,52 @@ pub enum RotationLaw {
     VR2,
 }
 
+/// The cylinder's choices (tests.md P1), the paper's by default ([`Cylinder::paper`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cylinder {
+    pub rotation: RotationLaw,
+    /// plasma β = 2ρc²/B0² from the mean density (8.4)
+    pub beta: f64,
+    /// angle of the field from the rotation axis, towards x [degrees]
+    pub theta_deg: f64,
+    /// gas denser than this [code units] forms new sinks (r_acc = 2h there); `None`: only
+    /// the central sink
+    pub rho_crit: Option<f64>,
+    /// the gas's own gravity (the paper: "the cylinder will also flatten due to rotational
+    /// forces and self-gravity"); without it the sink alone pulls
+    pub self_gravity: bool,
+    /// the periodic box [−6, 6]² × [−3, 3] (the paper: "inside a periodic box"); otherwise
+    /// open space, where gas thrown off the cylinder can leave
+    pub periodic: bool,
+    pub formalism: crate::params::Formalism,
+}
+
+impl Cylinder {
+    /// The paper's setup as tests.md P1 reads it, in `formalism`.
+    pub fn paper(formalism: crate::params::Formalism) -> Self {
+        Cylinder {
+            rotation: RotationLaw::OmegaR2,
+            beta: 8.4,
+            theta_deg: 0.0,
+            rho_crit: None,
+            self_gravity: true,
+            periodic: true,
+            formalism,
+        }
+    }
+}
+
 /// The paper's magnetised cylinder (§4.1; tests.md P1): an annulus 0.5 < R < 5, |z| < 1.25,
 /// of mass 1 in `n` particles (cubic lattice) around a sink of mass 10 with r_acc = 0.3, in a
-/// periodic box [−6, 6]² × [−3, 3]; v_φ from `rotation` (period 2 at R = 1), isothermal
-/// c_s = 0.1, B = B0 (sin ϑ, 0, cos ϑ) with ϑ = `theta_deg` from the rotation axis (the paper
-/// does not state the direction) and plasma β = 2ρc²/B0² = `beta` (8.4), self-gravity, the
-/// paper's MHD settings in `formalism`. With `rho_crit` (code units) gas denser than that forms new
-/// sinks (r_acc = 2h there), as a self-gravitating clump otherwise collapses without end.
-#[allow(clippy::too_many_arguments)]
-pub fn cylinder(
-    n: usize,
-    rotation: RotationLaw,
-    beta: f64,
-    theta_deg: f64,
-    rho_crit: Option<f64>,
-    t_end: f64,
-    dt_out: f64,
-    formalism: crate::params::Formalism,
-) -> Result<(Particles, RunParams)> {
+/// periodic box [−6, 6]² × [−3, 3] (or open space); v_φ from `c.rotation` (period 2 at
+/// R = 1), isothermal c_s = 0.1, B = B0 (sin ϑ, 0, cos ϑ) with ϑ = `c.theta_deg` from the
+/// rotation axis (the paper does not state the direction) and plasma β = 2ρc²/B0² =
+/// `c.beta`, self-gravity unless `c.self_gravity` is off, the paper's MHD settings in
+/// `c.formalism`. With `c.rho_crit` (code units) gas denser than that forms new sinks, as a
+/// self-gravitating clump otherwise collapses without end.
+pub fn cylinder(n: usize, c: &Cylinder, t_end: f64, dt_out: f64) -> Result<(Particles, RunParams)> {
     check_n(n)?;
+    let beta = c.beta;
     if !(beta > 0.0 && beta.is_finite()) {
         return Err(Error::param(
             "--beta",
@@ -277,7 +304,7 @@ pub fn cylinder(
     // within a per cent, and nothing is stretched to the annulus's own size
     let dx = (volume / n as f64).cbrt();
     let domain = Domain {
-        periodic: true,
+        periodic: c.periodic,
         min: [-6.0, -6.0, -3.0],
         max: [6.0, 6.0, 3.0],
     };
@@ -296,7 +323,7 @@ pub fn cylinder(
         let x = [cube.pos[0][i], cube.pos[1][i], cube.pos[2][i]];
         let r = x[0].hypot(x[1]);
         if in_annulus(x) {
-            let v_phi = match rotation {
+            let v_phi = match c.rotation {
                 RotationLaw::OmegaR2 => std::f64::consts::PI / r,
                 RotationLaw::VR2 => std::f64::consts::PI / (r * r),
             };
@@ -310,18 +337,18 @@ pub fn cylinder(
     // β from the mean density M/V = 5.144e-3 (tests.md P1)
     let rho = 1.0 / volume;
     let b0 = (2.0 * rho * c_s * c_s / beta).sqrt();
-    super::tilted_field(&mut p, b0, theta_deg)?;
+    super::tilted_field(&mut p, b0, c.theta_deg)?;
     p.sinks.push(0, 10.0, [0.0; 3], [0.0; 3], 0.3, 0.0, 0.0);
     let mut params = gravity_params("cylinder", EosKind::Isothermal, t_end, dt_out);
     params.domain = domain;
-    params.mhd = Some(crate::params::MhdParams::paper(formalism));
+    params.mhd = Some(crate::params::MhdParams::paper(c.formalism));
     // the box is barely wider than the annulus: with the minimum image its far side would
     // attract the near side's image; the cylinder is an isolated system in a periodic box
-    params.gravity = Some(GravityParams {
+    params.gravity = c.self_gravity.then_some(GravityParams {
         boundary: crate::params::GravityBoundary::Isolated,
         ..GravityParams::default()
     });
-    params.sinks = Some(match rho_crit {
+    params.sinks = Some(match c.rho_crit {
         Some(rho_crit) => SinkParams::forming(rho_crit, m, HFACT),
         None => SinkParams::placed(0.3),
     });

@@ -414,9 +414,23 @@ pub(crate) fn tilted_field(p: &mut Particles, b0: f64, theta_deg: f64) -> Result
     Ok(())
 }
 
+/// The state a run starts from, as `setup` writes it: viscosity α at its initial value, the
+/// particles in Morton order, the field's initial ψ and ∇B, h and ρ converged and the
+/// derivatives evaluated.
+pub fn start(mut parts: Particles, params: RunParams) -> Result<Simulation> {
+    parts.alpha.fill(params.viscosity.alpha);
+    let mut sim = Simulation::new(parts, params, IntegratorState::START);
+    sim.reorder();
+    if sim.parts.mhd {
+        sim.init_field()?;
+    }
+    sim.evaluate()?;
+    Ok(sim)
+}
+
 /// Converges h and ρ, then writes DIR/run.toml and DIR/snap_00000.h5 (refusing to overwrite
 /// an existing run).
-pub fn write_setup(dir: &Path, mut parts: Particles, params: RunParams, force: bool) -> Result<()> {
+pub fn write_setup(dir: &Path, parts: Particles, params: RunParams, force: bool) -> Result<()> {
     params.validate()?;
     let toml_path = dir.join("run.toml");
     if !force && (toml_path.exists() || snapshot_path(dir, 0).exists()) {
@@ -427,13 +441,7 @@ pub fn write_setup(dir: &Path, mut parts: Particles, params: RunParams, force: b
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     resources::ensure_simulation_fits("setting up", parts.len())?;
-    parts.alpha.fill(params.viscosity.alpha);
-    let mut sim = Simulation::new(parts, params, IntegratorState::START);
-    sim.reorder();
-    if sim.parts.mhd {
-        sim.init_field()?;
-    }
-    sim.evaluate()?;
+    let sim = start(parts, params)?;
     if force {
         clear_run(dir)?;
     }

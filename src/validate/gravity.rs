@@ -7,7 +7,7 @@ use crate::error::Result;
 use crate::gravity::{compute_gravity, direct_sum};
 use crate::params::{GravityBoundary, GravityParams};
 use crate::particles::{Active, Particles};
-use crate::setup::gravity::{evrard, freefall, gravity_sphere};
+use crate::setup::gravity::{cylinder, evrard, freefall, gravity_sphere, Cylinder};
 use crate::setup::Lattice;
 use crate::simulation::{Counters, Simulation};
 use crate::snapshot::IntegratorState;
@@ -247,6 +247,68 @@ pub fn sink_formation(n: usize, block: bool) -> Result<SinkFormation> {
         counters: sim.counters,
         wall_seconds: wall.elapsed().as_secs_f64(),
     })
+}
+
+/// One sample of a cylinder run (tests.md P1).
+#[derive(Clone, Copy, Debug)]
+pub struct CylinderSample {
+    pub time: f64,
+    /// total energy of the gas and the sinks, as in the log (the paper's Fig. 2)
+    pub etot: f64,
+    /// `etot` plus the energy that accretion has taken out of that sum: a sink conserves the
+    /// mass and momentum it swallows, not the energy, so each accreted particle's energy
+    /// relative to its sink, m (½|Δv|² + u − G M/|Δx|), leaves the sum with it (a bound
+    /// particle's is negative, so `etot` steps up); this is what dissipation alone changes
+    pub etot_with_accreted: f64,
+    /// |total linear momentum| of the gas and the sinks
+    pub momentum: f64,
+    pub emag: f64,
+    pub v_max: f64,
+}
+
+/// The cylinder `c` (tests.md P1) in `n` particles, sampled every `dt` to `t_end`, or until
+/// the total energy passes `stop_above` (a standard-form run slows to a crawl once it blows
+/// up), with individual block steps (the paper's, and `setup cylinder`'s default). The
+/// cylinder is isothermal, so every accreted particle had the same u.
+pub fn cylinder_history(
+    n: usize,
+    c: &Cylinder,
+    t_end: f64,
+    dt: f64,
+    stop_above: f64,
+) -> Result<Vec<CylinderSample>> {
+    let (p, mut params) = cylinder(n, c, t_end, dt)?;
+    params.integrator.block_steps = true;
+    let mut sim = crate::setup::start(p, params)?;
+    let u = sim.parts.u[0];
+    let mut accreted_energy = 0.0;
+    let mut samples = Vec::new();
+    let samples_wanted = (t_end / dt).round() as usize;
+    for k in 0..=samples_wanted {
+        if k > 0 {
+            sim.advance_to(t_end * k as f64 / samples_wanted as f64)?;
+        }
+        for a in sim.accretions.drain(..) {
+            let s = sim.parts.sinks.id.iter().position(|&id| id == a.sink_id);
+            let sink_mass = s.map_or(0.0, |s| sim.parts.sinks.mass[s]);
+            let dv2: f64 = a.dv.iter().map(|v| v * v).sum();
+            let r = a.dx.iter().map(|x| x * x).sum::<f64>().sqrt();
+            accreted_energy += a.mass * (0.5 * dv2 + u - sink_mass / r);
+        }
+        let t = totals(&sim.parts, &sim.params);
+        samples.push(CylinderSample {
+            time: sim.state.time,
+            etot: t.etot,
+            etot_with_accreted: t.etot + accreted_energy,
+            momentum: t.momentum.iter().map(|p| p * p).sum::<f64>().sqrt(),
+            emag: t.emag,
+            v_max: t.v_max,
+        });
+        if t.etot > stop_above {
+            break;
+        }
+    }
+    Ok(samples)
 }
 
 /// Runs G1 (10³ and 10⁵ particles, θ = 0.3–1), H4 (10⁴), H3 (10⁴ to t = 3), S3 (4000) and S5
