@@ -179,14 +179,26 @@ fn snapshot_near(dir: &Path, t: f64) -> Result<Snapshot> {
 }
 
 /// Figs 1 and 2 of the paper from cylinder runs (one per formalism): density cross-sections
-/// in the x–y plane at `times` (one row per run, one shared log colour scale), and total
+/// in the x–y plane (and in the x–z plane) at `times` (one row per run, one shared log colour scale), and total
 /// energy and |linear momentum| against time. Returns the PNGs written.
 pub fn cylinder(runs: &[PathBuf], times: &[f64], out: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let view = View::Slice {
-        axis: 2,
-        value: 0.0,
-    };
+    let mut written = Vec::new();
+    // the paper's x–y plane, and the x–z plane, where gas thrown off the ring's upper and
+    // lower edges shows
+    for (axis, name) in [(2, "fig1_density.png"), (1, "fig1_density_xz.png")] {
+        let path = out.join(name);
+        density_panels(runs, times, View::Slice { axis, value: 0.0 }, &path)?;
+        written.push(path);
+    }
+    let fig2 = out.join("fig2_energy_momentum.png");
+    energy_momentum(runs, &fig2)?;
+    written.push(fig2);
+    Ok(written)
+}
+
+/// Density on `view` within ±4 for each run (rows) at each time (columns), on one colour scale.
+fn density_panels(runs: &[PathBuf], times: &[f64], view: View, path: &Path) -> Result<()> {
     let extent = [-4.0, 4.0, -4.0, 4.0];
     let mut panels: Vec<(Image, Axes)> = Vec::new();
     for dir in runs {
@@ -220,18 +232,14 @@ pub fn cylinder(runs: &[PathBuf], times: &[f64], out: &Path) -> Result<Vec<PathB
         .filter_map(|(img, _)| median_log(img))
         .fold(f64::INFINITY, f64::min);
     let range = ((top - 3.0).min(typical - 0.5).max(top - 5.0), top);
-    let fig1 = out.join("fig1_density.png");
     let (cols, rows) = (times.len().max(1), runs.len().max(1));
-    write_figure(&fig1, (380 * cols as u32, 330 * rows as u32), |root| {
+    write_figure(path, (380 * cols as u32, 330 * rows as u32), |root| {
         for (area, (img, axes)) in root.split_evenly((rows, cols)).iter().zip(&mut panels) {
             axes.range = Some(range);
             draw(area, img, axes)?;
         }
         Ok(())
-    })?;
-    let fig2 = out.join("fig2_energy_momentum.png");
-    energy_momentum(runs, &fig2)?;
-    Ok(vec![fig1, fig2])
+    })
 }
 
 /// The median of log10 of an image's positive pixels (`None` if it has none).
