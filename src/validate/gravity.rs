@@ -5,7 +5,7 @@ use super::Report;
 use crate::diagnostics::totals;
 use crate::error::Result;
 use crate::gravity::{compute_gravity, direct_sum};
-use crate::params::{GravityBoundary, GravityParams};
+use crate::params::{Formalism, GravityBoundary, GravityParams};
 use crate::particles::{Active, Particles};
 use crate::setup::gravity::{cylinder, evrard, freefall, gravity_sphere, Cylinder};
 use crate::setup::Lattice;
@@ -312,8 +312,9 @@ pub fn cylinder_history(
 }
 
 /// Runs G1 (10³ and 10⁵ particles, θ = 0.3–1), H4 (10⁴), H3 (10⁴ to t = 3), S3 (4000) and S5
-/// (H4 and S3 again with block steps, with the work each scheme took),
-/// printing each figure beside its target; `quick` takes a tenth of the particles.
+/// (H4 and S3 again with block steps, with the work each scheme took) and P1's contrast of
+/// the two formalisms (16 000 particles to t = 10), printing each figure beside its target;
+/// `quick` takes a tenth of the particles (P1: 8000 to t = 4.25).
 pub fn gravity(quick: bool) -> Result<Report> {
     let scale = |n: usize| if quick { n / 10 } else { n };
     let mut r = Report::default();
@@ -477,6 +478,68 @@ pub fn gravity(quick: bool) -> Result<Report> {
         b.t_form,
         "[0.99, 1.005]",
         (0.99..=1.005).contains(&b.t_form),
+    );
+    show(&r, from);
+
+    // P1, the paper's contrast (§4.1), without self-gravity and in open space (README)
+    let from = r.checks.len();
+    let (n, t_end) = if quick { (8000, 4.25) } else { (16_000, 10.0) };
+    let run = |formalism| {
+        let c = Cylinder {
+            self_gravity: false,
+            periodic: false,
+            ..Cylinder::paper(formalism)
+        };
+        cylinder_history(n, &c, t_end, 0.05, 0.0)
+    };
+    let (average, standard) = (run(Formalism::AverageH)?, run(Formalism::Standard)?);
+    let last = standard.last().expect("a run has its first sample");
+    r.add(
+        format!("P1 N {n} standard: t when E_tot passes 0"),
+        last.time,
+        format!("< {t_end} (the paper: ≈ 4.5)"),
+        last.etot > 0.0 && last.time < t_end - 1e-9,
+    );
+    let etot_at = |run: &[CylinderSample], t: f64| {
+        run.iter()
+            .find(|s| (s.time - t).abs() < 1e-9)
+            .map_or(f64::NAN, |s| s.etot)
+    };
+    let split = (etot_at(&average, 2.0) / etot_at(&standard, 2.0) - 1.0).abs();
+    r.add(
+        format!("P1 N {n}: |E_avg/E_std − 1| at t = 2"),
+        split,
+        "< 0.03",
+        split < 0.03,
+    );
+    let e_max = average.iter().map(|s| s.etot).fold(f64::MIN, f64::max);
+    r.add(
+        format!("P1 N {n} average-h: max E_tot to t = {t_end}"),
+        e_max,
+        "< 0",
+        e_max < 0.0,
+    );
+    let e0 = average[0].etot.abs();
+    let rise = average
+        .windows(2)
+        .map(|w| (w[1].etot_with_accreted - w[0].etot_with_accreted) / e0)
+        .fold(f64::MIN, f64::max);
+    r.add(
+        format!("P1 N {n} average-h: largest rise of E_tot + accreted per 0.05, /|E0|"),
+        rise,
+        "< 1e-3",
+        rise < 1e-3,
+    );
+    let p_max = average
+        .iter()
+        .chain(&standard)
+        .map(|s| s.momentum)
+        .fold(0.0, f64::max);
+    r.add(
+        format!("P1 N {n}: max |P| (gas Σ m|v| ≈ 4)"),
+        p_max,
+        "< 1e-2",
+        p_max < 1e-2,
     );
     show(&r, from);
     Ok(r)
