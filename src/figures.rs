@@ -179,8 +179,8 @@ fn snapshot_near(dir: &Path, t: f64) -> Result<Snapshot> {
 }
 
 /// Figs 1 and 2 of the paper from cylinder runs (one per formalism): density cross-sections
-/// in the x–y plane (and in the x–z plane) at `times` (one row per run, one shared log colour scale), and total
-/// energy and |linear momentum| against time. Returns the PNGs written.
+/// in the x–y plane (and in the x–z plane) at `times` (one row per run, one shared log colour
+/// scale), and total energy and |linear momentum| against time. Returns the PNGs written.
 pub fn cylinder(runs: &[PathBuf], times: &[f64], out: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let mut written = Vec::new();
