@@ -345,11 +345,14 @@ pub fn gravity(quick: bool) -> Result<Report> {
                     e.potential <= 5.2e-4,
                 );
             } else {
+                // a node is also opened when it lies within 2h of the group (softening), which
+                // at θ = 1 implies θ's own test (size < d) and at N = 1000 (h ≈ 0.2) decides
+                // the same walk as θ = 0.7: the error cannot fall with θ, but it may stay
                 r.add(
                     label("RMS force error"),
                     e.rms,
-                    "grows with θ",
-                    e.rms > last,
+                    "does not fall with θ",
+                    e.rms >= last,
                 );
             }
             last = e.rms;
