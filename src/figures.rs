@@ -191,8 +191,10 @@ pub fn cylinder(runs: &[PathBuf], times: &[f64], out: &Path) -> Result<Vec<PathB
         density_panels(runs, times, View::Slice { axis, value: 0.0 }, &path)?;
         written.push(path);
     }
+    // the standard run's energy climbs by orders of magnitude once it blows up: its curves
+    // end at E_tot = +|E_0|
     let fig2 = out.join("fig2_energy_momentum.png");
-    energy_momentum(runs, &fig2)?;
+    energy_momentum(runs, Some(1.0), &fig2)?;
     written.push(fig2);
     Ok(written)
 }
@@ -475,7 +477,7 @@ pub fn collapse(
     })?;
     written.push(fig14);
     let fig2 = out.join("fig2_energy_momentum.png");
-    energy_momentum(runs, &fig2)?;
+    energy_momentum(runs, None, &fig2)?;
     written.push(fig2);
     Ok(written)
 }
@@ -500,27 +502,35 @@ fn ev_columns(dir: &Path, name: &str, wanted: &[&str]) -> Result<Vec<Vec<f64>>> 
 }
 
 /// Fig. 2 of the paper: total energy and |linear momentum| against time, one curve per run.
-pub fn energy_momentum(runs: &[PathBuf], path: &Path) -> Result<()> {
+/// With `ceiling` = k, a run's curves end where its energy first reaches k times the largest
+/// |E_tot(0)| of the runs: a run that blows up would otherwise squash the others flat.
+pub fn energy_momentum(runs: &[PathBuf], ceiling: Option<f64>, path: &Path) -> Result<()> {
+    let columns = runs
+        .iter()
+        .map(|dir| ev_columns(dir, "evolution.ev", &["time", "etot", "px", "py", "pz"]))
+        .collect::<Result<Vec<_>>>()?;
+    let e0 = columns
+        .iter()
+        .filter_map(|c| c[1].first())
+        .fold(0.0f64, |m, e| m.max(e.abs()));
+    let top = ceiling.map_or(f64::INFINITY, |k| k * e0);
     let mut energy = Vec::new();
     let mut momentum = Vec::new();
-    for dir in runs {
-        let c = ev_columns(dir, "evolution.ev", &["time", "etot", "px", "py", "pz"])?;
+    for (dir, c) in runs.iter().zip(&columns) {
         let label = dir.display().to_string();
-        energy.push((
-            label.clone(),
-            c[0].iter().copied().zip(c[1].iter().copied()).collect(),
-        ));
-        momentum.push((
-            label,
-            (0..c[0].len())
-                .map(|k| {
-                    (
-                        c[0][k],
-                        (c[2][k].powi(2) + c[3][k].powi(2) + c[4][k].powi(2)).sqrt(),
-                    )
-                })
-                .collect(),
-        ));
+        let (kept, crossing) = below_ceiling(&c[0], &c[1], top);
+        let mut e: Vec<(f64, f64)> = (0..kept).map(|k| (c[0][k], c[1][k])).collect();
+        e.extend(crossing);
+        energy.push((label.clone(), e));
+        let p = (0..kept)
+            .map(|k| {
+                (
+                    c[0][k],
+                    (c[2][k].powi(2) + c[3][k].powi(2) + c[4][k].powi(2)).sqrt(),
+                )
+            })
+            .collect();
+        momentum.push((label, p));
     }
     write_figure(path, (900, 420), |root| {
         let halves = root.split_evenly((1, 2));
@@ -534,6 +544,17 @@ pub fn energy_momentum(runs: &[PathBuf], path: &Path) -> Result<()> {
             Marks::Lines,
         )
     })
+}
+
+/// How many samples of `y(x)` come before it first passes `top`, and where it crosses
+/// `top` (interpolated linearly) if it does after the first sample.
+fn below_ceiling(x: &[f64], y: &[f64], top: f64) -> (usize, Option<(f64, f64)>) {
+    let kept = y.iter().take_while(|&&v| v <= top).count();
+    let crossing = (kept > 0 && kept < y.len()).then(|| {
+        let (x_a, y_a, x_b, y_b) = (x[kept - 1], y[kept - 1], x[kept], y[kept]);
+        (x_a + (x_b - x_a) * (top - y_a) / (y_b - y_a), top)
+    });
+    (kept, crossing)
 }
 
 /// How a chart draws its series.
@@ -659,4 +680,17 @@ fn write_figure(
 
 fn draw_err<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> Error {
     Error::Usage(format!("drawing failed: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::below_ceiling;
+
+    #[test]
+    fn a_curve_ends_where_it_first_reaches_the_ceiling() {
+        let (t, e) = ([0.0, 1.0, 2.0, 3.0, 4.0], [-2.0, -1.0, 1.0, 3.0, 1.0]);
+        assert_eq!(below_ceiling(&t, &e, 2.0), (3, Some((2.5, 2.0))));
+        assert_eq!(below_ceiling(&t, &e, f64::INFINITY), (5, None));
+        assert_eq!(below_ceiling(&t, &e, -3.0), (0, None));
+    }
 }
