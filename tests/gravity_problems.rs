@@ -144,57 +144,43 @@ fn p1_cylinder_setup_has_the_derived_values() {
 fn p1_cylinder_standard_form_blows_up_and_average_h_does_not() {
     use lodestar::params::Formalism;
     use lodestar::setup::gravity::Cylinder;
-    use lodestar::validate::gravity::cylinder_history;
+    use lodestar::validate::gravity::{cylinder_contrast, cylinder_history};
     let run = |formalism| {
-        let c = Cylinder {
-            self_gravity: false,
-            periodic: false,
-            ..Cylinder::paper(formalism)
-        };
-        cylinder_history(8000, &c, 4.25, 0.05, 0.0).unwrap()
+        cylinder_history(8000, &Cylinder::sink_only(formalism), 4.25, 0.05, 0.0).unwrap()
     };
     let (average, standard) = (run(Formalism::AverageH), run(Formalism::Standard));
-    let e0 = average[0].etot.abs();
     for (a, s) in average.iter().zip(&standard).step_by(10) {
         println!(
             "t {:.2}: E_tot {:.4} {:.4}, with accreted {:.4} {:.4}, E_mag {:.4} {:.4}, |P| {:.1e} {:.1e}, v_max {:.2} {:.2} (average-h, standard)",
             a.time, a.etot, s.etot, a.etot_with_accreted, s.etot_with_accreted, a.emag, s.emag, a.momentum, s.momentum, a.v_max, s.v_max
         );
     }
-    let last = standard.last().unwrap();
+    // before the edges blow up (t = 3) the two forms follow each other
+    let c = cylinder_contrast(&average, &standard, 3.0);
+    let last = c.standard_end;
     println!("standard: E_tot {:.3} at t = {:.2}", last.etot, last.time);
     assert!(
         last.etot > 0.0 && last.time < 4.25 - 1e-9,
         "the standard form's energy stays negative to t = {}",
         last.time
     );
-    // before the edges blow up the two forms follow each other
-    let at = |run: &[lodestar::validate::gravity::CylinderSample], t: f64| {
-        run.iter().find(|s| (s.time - t).abs() < 1e-9).unwrap().etot
-    };
-    assert!((at(&average, 3.0) / at(&standard, 3.0) - 1.0).abs() < 0.03);
-    assert!(average.iter().all(|s| s.etot < 0.0));
-    let rise = average
-        .windows(2)
-        .map(|w| w[1].etot_with_accreted - w[0].etot_with_accreted)
-        .fold(f64::MIN, f64::max);
+    assert!(c.split < 0.03, "E_avg/E_std − 1 = {} at t = 3", c.split);
+    assert!(c.average_etot_max < 0.0);
     println!(
         "average-h: largest rise of E_tot + accreted between samples {:.2e} |E0|",
-        rise / e0
+        c.average_rise
     );
-    assert!(rise < 1e-3 * e0, "average-h energy rose by {rise:.3e}");
+    assert!(
+        c.average_rise < 1e-3,
+        "average-h energy rose by {:.3e} |E0|",
+        c.average_rise
+    );
     // the total momentum (the paper's Fig. 2: "in practice undetectable" in either form) moves
     // once accretion breaks the setup's symmetry, through the block steps of the sink and the
     // gas (measured: 2.6e-3 or 4e-14 in average-h and 4e-14 or 1.9e-3 in standard, as the
     // particles' order decides which breaks it; ≤ 1.4e-5 with global steps); the gas's
     // Σ m|v| is about 4
-    let p_max = |run: &[lodestar::validate::gravity::CylinderSample]| {
-        run.iter().map(|s| s.momentum).fold(0.0, f64::max)
-    };
-    println!(
-        "|P| at most {:.2e} (average-h), {:.2e} (standard)",
-        p_max(&average),
-        p_max(&standard)
-    );
-    assert!(p_max(&average) < 1e-2 && p_max(&standard) < 1e-2);
+    let [p_average, p_standard] = c.momentum_max;
+    println!("|P| at most {p_average:.2e} (average-h), {p_standard:.2e} (standard)");
+    assert!(p_average < 1e-2 && p_standard < 1e-2);
 }

@@ -275,6 +275,17 @@ impl Cylinder {
             formalism,
         }
     }
+
+    /// The paper's setup with the sink alone pulling the gas and in open space, where its
+    /// contrast of the two formalisms shows (`setup cylinder --no-self-gravity --open`;
+    /// README P1): with self-gravity the ring fragments first.
+    pub fn sink_only(formalism: crate::params::Formalism) -> Self {
+        Cylinder {
+            self_gravity: false,
+            periodic: false,
+            ..Cylinder::paper(formalism)
+        }
+    }
 }
 
 /// The paper's magnetised cylinder (§4.1; tests.md P1): an annulus 0.5 < R < 5, |z| < 1.25,

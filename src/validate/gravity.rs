@@ -291,16 +291,14 @@ pub fn cylinder_history(
         for a in sim.accretions.drain(..) {
             let s = sim.parts.sinks.id.iter().position(|&id| id == a.sink_id);
             let sink_mass = s.map_or(0.0, |s| sim.parts.sinks.mass[s]);
-            let dv2: f64 = a.dv.iter().map(|v| v * v).sum();
-            let r = a.dx.iter().map(|x| x * x).sum::<f64>().sqrt();
-            accreted_energy += a.mass * (0.5 * dv2 + u - sink_mass / r);
+            accreted_energy += a.mass * (0.5 * norm(a.dv).powi(2) + u - sink_mass / norm(a.dx));
         }
         let t = totals(&sim.parts, &sim.params);
         samples.push(CylinderSample {
             time: sim.state.time,
             etot: t.etot,
             etot_with_accreted: t.etot + accreted_energy,
-            momentum: t.momentum.iter().map(|p| p * p).sum::<f64>().sqrt(),
+            momentum: norm(t.momentum),
             emag: t.emag,
             v_max: t.v_max,
         });
@@ -309,6 +307,48 @@ pub fn cylinder_history(
         }
     }
     Ok(samples)
+}
+
+/// The figures of P1's contrast from an average-h and a standard history
+/// ([`cylinder_history`], the standard one stopped once its energy passes 0).
+#[derive(Clone, Copy, Debug)]
+pub struct CylinderContrast {
+    /// the standard run's last sample: where its total energy passed 0, if it did
+    pub standard_end: CylinderSample,
+    /// |E_avg / E_std − 1| at the sample at the time asked
+    pub split: f64,
+    /// the largest total energy of the average-h run
+    pub average_etot_max: f64,
+    /// the largest rise of the average-h run's E_tot + accreted energy between samples,
+    /// in units of |E_tot(0)|
+    pub average_rise: f64,
+    /// the largest |total momentum| of each run (average-h, standard)
+    pub momentum_max: [f64; 2],
+}
+
+/// [`CylinderContrast`] of `average` and `standard`, their energies compared at `t_split`.
+pub fn cylinder_contrast(
+    average: &[CylinderSample],
+    standard: &[CylinderSample],
+    t_split: f64,
+) -> CylinderContrast {
+    let etot_at = |run: &[CylinderSample]| {
+        run.iter()
+            .find(|s| (s.time - t_split).abs() < 1e-9)
+            .map_or(f64::NAN, |s| s.etot)
+    };
+    let e0 = average[0].etot.abs();
+    let momentum_max = |run: &[CylinderSample]| run.iter().map(|s| s.momentum).fold(0.0, f64::max);
+    CylinderContrast {
+        standard_end: standard[standard.len() - 1],
+        split: (etot_at(average) / etot_at(standard) - 1.0).abs(),
+        average_etot_max: average.iter().map(|s| s.etot).fold(f64::MIN, f64::max),
+        average_rise: average
+            .windows(2)
+            .map(|w| (w[1].etot_with_accreted - w[0].etot_with_accreted) / e0)
+            .fold(f64::MIN, f64::max),
+        momentum_max: [momentum_max(average), momentum_max(standard)],
+    }
 }
 
 /// Runs G1 (10³ and 10⁵ particles, θ = 0.3–1), H4 (10⁴), H3 (10⁴ to t = 3), S3 (4000) and S5
@@ -487,57 +527,34 @@ pub fn gravity(quick: bool) -> Result<Report> {
     // P1, the paper's contrast (§4.1), without self-gravity and in open space (README)
     let from = r.checks.len();
     let (n, t_end) = if quick { (8000, 4.25) } else { (16_000, 10.0) };
-    let run = |formalism| {
-        let c = Cylinder {
-            self_gravity: false,
-            periodic: false,
-            ..Cylinder::paper(formalism)
-        };
-        cylinder_history(n, &c, t_end, 0.05, 0.0)
-    };
+    let run = |formalism| cylinder_history(n, &Cylinder::sink_only(formalism), t_end, 0.05, 0.0);
     let (average, standard) = (run(Formalism::AverageH)?, run(Formalism::Standard)?);
-    let last = standard.last().expect("a run has its first sample");
+    let c = cylinder_contrast(&average, &standard, 2.0);
     r.add(
         format!("P1 N {n} standard: t when E_tot passes 0"),
-        last.time,
+        c.standard_end.time,
         format!("< {t_end} (the paper: ≈ 4.5)"),
-        last.etot > 0.0 && last.time < t_end - 1e-9,
+        c.standard_end.etot > 0.0 && c.standard_end.time < t_end - 1e-9,
     );
-    let etot_at = |run: &[CylinderSample], t: f64| {
-        run.iter()
-            .find(|s| (s.time - t).abs() < 1e-9)
-            .map_or(f64::NAN, |s| s.etot)
-    };
-    let split = (etot_at(&average, 2.0) / etot_at(&standard, 2.0) - 1.0).abs();
     r.add(
         format!("P1 N {n}: |E_avg/E_std − 1| at t = 2"),
-        split,
+        c.split,
         "< 0.03",
-        split < 0.03,
+        c.split < 0.03,
     );
-    let e_max = average.iter().map(|s| s.etot).fold(f64::MIN, f64::max);
     r.add(
         format!("P1 N {n} average-h: max E_tot to t = {t_end}"),
-        e_max,
+        c.average_etot_max,
         "< 0",
-        e_max < 0.0,
+        c.average_etot_max < 0.0,
     );
-    let e0 = average[0].etot.abs();
-    let rise = average
-        .windows(2)
-        .map(|w| (w[1].etot_with_accreted - w[0].etot_with_accreted) / e0)
-        .fold(f64::MIN, f64::max);
     r.add(
         format!("P1 N {n} average-h: largest rise of E_tot + accreted per 0.05, /|E0|"),
-        rise,
+        c.average_rise,
         "< 1e-3",
-        rise < 1e-3,
+        c.average_rise < 1e-3,
     );
-    let p_max = average
-        .iter()
-        .chain(&standard)
-        .map(|s| s.momentum)
-        .fold(0.0, f64::max);
+    let p_max = c.momentum_max[0].max(c.momentum_max[1]);
     r.add(
         format!("P1 N {n}: max |P| (gas Σ m|v| ≈ 4)"),
         p_max,
