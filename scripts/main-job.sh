@@ -19,5 +19,5 @@ $bin info "$last"
 # the maps at 0.95 t_ff (before the sink) and at the end, 1.02 t_ff
 $bin figures collapse --runs "$out" --times-yr 23220,24930 --half-width-au 1000 -o "$out/figures"
 $bin render "$last" --project x --half-width 0.1 -o "$out/figures/column_x_end.png"
-$bin render "$last" --slice y=0 --quantity plasma-beta --half-width 0.05 -o "$out/figures/beta_xz_end.png"
+$bin render "$last" --slice y=0 --quantity beta --half-width 0.05 -o "$out/figures/beta_xz_end.png"
 $bin render "$last" --slice y=0 --quantity current --half-width 0.05 -o "$out/figures/current_xz_end.png"

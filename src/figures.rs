@@ -65,7 +65,13 @@ fn value_unit(snap: &Snapshot, quantity: RenderQuantity, view: View) -> (f64, &'
         (RenderQuantity::Speed | RenderQuantity::Vz, _) => (u.uvel() / 1e5, " [km/s]"),
         (RenderQuantity::Bfield, _) => (u.umagfd(), " [G]"),
         (RenderQuantity::Current, _) => (u.umagfd() * AU_CM / u.udist, " [G/au]"),
-        (RenderQuantity::PlasmaBeta, _) => (1.0, ""),
+        (
+            RenderQuantity::PlasmaBeta
+            | RenderQuantity::Divb
+            | RenderQuantity::Alpha
+            | RenderQuantity::Alphab,
+            _,
+        ) => (1.0, ""),
     }
 }
 
@@ -140,9 +146,12 @@ pub fn render_snapshot(
     }
     if quantity.magnetic() && !snap.parts.mhd {
         return Err(Error::Usage(format!(
-            "--quantity {quantity:?}: the snapshot has no magnetic field"
+            "--quantity {}: the snapshot has no magnetic field",
+            quantity.name()
         )));
     }
+    // a log scale would hide the negative half of a signed quantity
+    let log = log && !quantity.signed();
     let mut img = render(
         &snap.parts,
         &snap.eos,

@@ -78,7 +78,7 @@ enum Command {
         /// pixels per side
         #[arg(long, default_value_t = 256)]
         pixels: usize,
-        /// linear colour scale (default: log10)
+        /// linear colour scale (default: log10; signed quantities such as vz are always linear)
         #[arg(long)]
         linear: bool,
         /// output PNG

@@ -26,7 +26,14 @@ pub enum RenderQuantity {
     /// current density |J| = |∇×B| (μ0 = 1)
     Current,
     /// plasma β = 2P/B² (μ0 = 1)
+    #[value(name = "beta", alias = "plasma-beta")]
     PlasmaBeta,
+    /// divergence error h|∇·B|/|B|
+    Divb,
+    /// viscosity switch α (Morris & Monaghan 1997)
+    Alpha,
+    /// resistivity switch α_B (Tricco & Price 2013)
+    Alphab,
 }
 
 impl RenderQuantity {
@@ -39,14 +46,33 @@ impl RenderQuantity {
             (RenderQuantity::Bfield, _) => "|B|",
             (RenderQuantity::Current, _) => "|J|",
             (RenderQuantity::PlasmaBeta, _) => "plasma beta",
+            (RenderQuantity::Divb, _) => "h |div B| / |B|",
+            (RenderQuantity::Alpha, _) => "viscosity alpha",
+            (RenderQuantity::Alphab, _) => "resistivity alpha_B",
         }
+    }
+
+    /// Whether the quantity takes both signs (its pictures are drawn on a linear scale).
+    pub fn signed(&self) -> bool {
+        matches!(self, RenderQuantity::Vz)
+    }
+
+    /// The quantity's name on the command line.
+    pub fn name(&self) -> String {
+        use clap::ValueEnum;
+        self.to_possible_value()
+            .map_or_else(|| format!("{self:?}"), |v| v.get_name().to_string())
     }
 
     /// Whether the quantity needs the magnetic field.
     pub fn magnetic(&self) -> bool {
         matches!(
             self,
-            RenderQuantity::Bfield | RenderQuantity::Current | RenderQuantity::PlasmaBeta
+            RenderQuantity::Bfield
+                | RenderQuantity::Current
+                | RenderQuantity::PlasmaBeta
+                | RenderQuantity::Divb
+                | RenderQuantity::Alphab
         )
     }
 
@@ -62,6 +88,9 @@ impl RenderQuantity {
                 let (pressure, _) = pressure_sound_speed(eos, p.rho[i], p.u[i]);
                 2.0 * pressure / norm(&p.bfield).powi(2).max(1e-300)
             }
+            RenderQuantity::Divb => crate::diagnostics::divb_error(p, i),
+            RenderQuantity::Alpha => p.alpha[i],
+            RenderQuantity::Alphab => p.alpha_b[i],
         }
     }
 }
