@@ -346,7 +346,7 @@ enum Problem {
         #[arg(long)]
         out: PathBuf,
         /// particles in the sphere (accepts 3e4; the medium gets as many as equal masses give)
-        #[arg(long, default_value = "3e4", value_parser = parse_count)]
+        #[arg(long, visible_alias = "n", default_value = "3e4", value_parser = parse_count)]
         n_sphere: usize,
         /// angle between the field and the rotation axis [degrees]
         #[arg(long, default_value_t = 0.0)]
@@ -421,6 +421,9 @@ struct MhdArgs {
     /// end time (default: the standard one of the test)
     #[arg(long)]
     t_end: Option<f64>,
+    /// snapshot interval, also the longest step (default: t_end/4)
+    #[arg(long)]
+    dt_out: Option<f64>,
     /// particle arrangement (default: body-centred cubic for alfven, the lattice SPH pressure
     /// holds stable; cubic for current-loop, divb-blob, and orszag-tang, where close packing
     /// pairs particles; close packed for the shock tubes and the rotor)
@@ -488,13 +491,17 @@ fn mhd_setup(
     lattice: setup::Lattice,
     make: impl FnOnce(usize, setup::Lattice, f64, Formalism) -> Result<(Particles, RunParams)>,
 ) -> Result<(PathBuf, bool, (Particles, RunParams))> {
-    let made = make(
+    let (parts, mut params) = make(
         a.nx.unwrap_or(nx),
         a.lattice.unwrap_or(lattice),
         a.t_end.unwrap_or(t_end),
         a.formalism,
     )?;
-    Ok((a.out, a.force, made))
+    if let Some(dt_out) = a.dt_out {
+        params.run.dt_out = dt_out;
+        params.integrator.dt_max = params.run.t_end.min(dt_out);
+    }
+    Ok((a.out, a.force, (parts, params)))
 }
 
 const CP: setup::Lattice = setup::Lattice::Closepacked;

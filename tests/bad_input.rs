@@ -225,6 +225,23 @@ fn bad_mhd_parameters_are_rejected_with_the_key() {
     let out = lodestar(&["setup", "briowu", "--formalism", "mean", "--out", d]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown formalism 'mean'"));
+    // every MHD setup takes --dt-out (spec interface.md), which also caps the step
+    let other = tempfile::tempdir().unwrap();
+    let o = other.path().to_str().unwrap();
+    fails_with(
+        &lodestar(&["setup", "briowu", "--nx", "32", "--dt-out=0", "--out", o]),
+        &["run.dt_out"],
+    );
+    assert!(!other.path().join("run.toml").exists());
+    let out = lodestar(&[
+        "setup", "briowu", "--nx", "32", "--dt-out", "0.02", "--out", o,
+    ]);
+    assert!(out.status.success());
+    let toml = std::fs::read_to_string(other.path().join("run.toml")).unwrap();
+    assert!(
+        toml.contains("dt_out = 0.02") && toml.contains("dt_max = 0.02"),
+        "{toml}"
+    );
 }
 
 #[test]
