@@ -105,16 +105,22 @@ pub fn run(
     })
 }
 
+/// The CPU's model name and family, and the SIMD width this build's batches have: VMs
+/// of one name differ in both, and the figures with them.
 fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into())
+    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let field = |key: &str| {
+        info.lines()
+            .find(|l| l.starts_with(key))
+            .and_then(|l| l.split(':').nth(1))
+            .map(|m| m.trim().to_string())
+    };
+    let family = field("cpu family").map_or(String::new(), |f| format!(", family {f}"));
+    format!(
+        "{}{family}, batches of {} f64",
+        field("model name").unwrap_or_else(|| "unknown CPU".into()),
+        <lodestar_kernels::Simd as lodestar_kernels::Lane>::WIDTH
+    )
 }
 
 impl BenchReport {
