@@ -5,11 +5,13 @@
 //! particle isothermal at its own sound speed) in a uniform field at `THETA` degrees to z
 //! (β = 1 in the medium), in the periodic box [−1, 1]³, without gravity or sinks.
 //!
-//!     cargo run --release --example h_contrast_sphere -- OUT FORMALISM CONTRAST NX THETA T_END
+//!     cargo run --release --example h_contrast_sphere -- OUT FORMALISM CONTRAST NX THETA T_END [OMEGA]
 //!     lodestar run OUT/run.toml
 //!
 //! NX is the medium's cubic lattice per side; the sphere's lattice is CONTRAST^(1/3) times
-//! finer. The interface relaxes from the SPH density's smoothing at t = 0; an instability
+//! finer. With OMEGA the sphere spins about z at that angular velocity inside the medium at
+//! rest, so that the neighbours of very different h also move past each other (and a field
+//! at THETA ≠ 0 is wound up). The interface relaxes from the SPH density's smoothing at t = 0; an instability
 //! shows as E_kin (evolution.ev, column 2) growing after that, not as the first transient.
 
 use lodestar::params::{Domain, EosKind, Formalism};
@@ -26,8 +28,12 @@ fn main() {
 
 fn run() -> Result<(), String> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let [out, formalism, contrast, nx, theta, t_end] = &args[..] else {
-        return Err("usage: OUT FORMALISM CONTRAST NX THETA_DEG T_END".into());
+    let (args, omega) = match &args[..] {
+        [rest @ .., omega] if rest.len() == 6 => (rest, Some(omega)),
+        _ => (&args[..], None),
+    };
+    let [out, formalism, contrast, nx, theta, t_end] = args else {
+        return Err("usage: OUT FORMALISM CONTRAST NX THETA_DEG T_END [OMEGA]".into());
     };
     let number = |name: &str, s: &str| {
         s.parse::<f64>()
@@ -38,6 +44,7 @@ fn run() -> Result<(), String> {
     let formalism: Formalism = formalism.parse()?;
     let (contrast, t_end) = (number("CONTRAST", contrast)?, number("T_END", t_end)?);
     let theta = number("THETA", theta)?.to_radians();
+    let omega = omega.map_or(Ok(0.0), |w| number("OMEGA", w))?;
     let nx = nx
         .parse::<usize>()
         .ok()
@@ -66,8 +73,12 @@ fn run() -> Result<(), String> {
     let b = [2f64.sqrt() * theta.sin(), 0.0, 2f64.sqrt() * theta.cos()];
     let in_sphere = |x: [f64; 3]| x.iter().map(|c| c * c).sum::<f64>() < radius * radius;
     // u = (3/2) P/ρ: isothermal P = (2/3) u ρ = 1 on both sides
-    let p = combine_regions(&medium, &sphere, in_sphere, |_, inside| {
-        ([0.0; 3], if inside { 1.5 / contrast } else { 1.5 }, b)
+    let p = combine_regions(&medium, &sphere, in_sphere, |x, inside| {
+        if inside {
+            ([-omega * x[1], omega * x[0], 0.0], 1.5 / contrast, b)
+        } else {
+            ([0.0; 3], 1.5, b)
+        }
     });
     let mut params = mhd_params(
         "h-contrast-sphere",
