@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""The magnetic field near the sink of a collapse run, snapshot by snapshot.
+
+For every snapshot of each run directory that has a sink, the gas within RADIUS au of the
+most massive sink: its particle count, the median |B| [G], the median plasma beta
+(2P/B^2, with P = (2/3) rho u as the snapshot's u gives it), the magnetic energy
+sum m B^2 / (2 rho) [code units], the mean divergence error h|div B|/|B|, and the largest
+speed relative to the sink within 10 RADIUS [km/s]. Used in README (P2) to compare the
+standard and average-h formalisms after the sink forms.
+
+    python3 scripts/sink_field.py RUN [RUN ...] [--radius 20] [--every 2]
+
+Needs h5py and numpy. Distances are plain, not to the nearest periodic image: the collapse's
+sink sits far from the box's edges.
+"""
+import argparse
+import glob
+import os
+
+import h5py
+import numpy as np
+
+AU_CM = 1.496e13
+
+
+def rows(run, radius_au, every):
+    snaps = sorted(glob.glob(os.path.join(run, "snap_*.h5")))[::every]
+    for path in snaps:
+        with h5py.File(path, "r") as f:
+            header = f["header"]
+            if int(header["nptmass"][()]) == 0:
+                continue
+            udist = float(header["udist"][()])
+            utime = float(header["utime"][()])
+            umagfd = float(header["umagfd"][()])
+            au = AU_CM / udist
+            kms = udist / utime / 1e5
+            p = f["particles"]
+            x, v = p["xyz"][:], p["vxyz"][:]
+            bfield, rho, u = p["Bxyz"][:], p["rho"][:], p["u"][:]
+            m, h, divb = p["mass"][:], p["h"][:], p["divB"][:]
+            sinks = f["sinks"]
+            s = int(np.argmax(sinks["m"][:]))
+            xs, vs = sinks["xyz"][s], sinks["vxyz"][s]
+            time = float(header["time"][()])
+        r = np.linalg.norm(x - xs, axis=1) / au
+        b2 = (bfield**2).sum(axis=1)
+        b = np.sqrt(b2)
+        near = r < radius_au
+        if not near.any():
+            continue
+        beta = 2.0 * (2.0 / 3.0) * rho[near] * u[near] / np.maximum(b2[near], 1e-300)
+        emag = (0.5 * m[near] * b2[near] / rho[near]).sum()
+        err = h[near] * np.abs(divb[near]) / np.maximum(b[near], 1e-300)
+        around = r < 10.0 * radius_au
+        vmax = np.linalg.norm(v[around] - vs, axis=1).max() * kms
+        yield (
+            os.path.basename(path),
+            time,
+            near.sum(),
+            np.median(b[near]) * umagfd,
+            np.median(beta),
+            emag,
+            err.mean(),
+            vmax,
+        )
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+")
+    ap.add_argument("--radius", type=float, default=20.0, help="radius about the sink [au]")
+    ap.add_argument("--every", type=int, default=1, help="every n-th snapshot")
+    a = ap.parse_args()
+    for run in a.runs:
+        print(f"{run}: gas within {a.radius:g} au of the sink")
+        print("  snapshot        time       n   |B| [G]     beta    E_mag   h|divB|/|B|  v_max [km/s]")
+        for name, t, n, b, beta, emag, err, vmax in rows(run, a.radius, a.every):
+            print(f"  {name}  {t:.4e}  {n:5d}  {b:8.3f}  {beta:7.3g}  {emag:.2e}  {err:11.3f}  {vmax:12.1f}")
+
+
+if __name__ == "__main__":
+    main()
