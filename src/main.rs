@@ -498,8 +498,7 @@ fn mhd_setup(
         a.formalism,
     )?;
     if let Some(dt_out) = a.dt_out {
-        params.run.dt_out = dt_out;
-        params.integrator.dt_max = params.run.t_end.min(dt_out);
+        params.set_dt_out(dt_out);
     }
     Ok((a.out, a.force, (parts, params)))
 }

@@ -288,6 +288,13 @@ impl MhdParams {
 }
 
 impl RunParams {
+    /// Sets the snapshot interval, which also caps the step (a setup's rule: no step
+    /// longer than an output interval or the run).
+    pub fn set_dt_out(&mut self, dt_out: f64) {
+        self.run.dt_out = dt_out;
+        self.integrator.dt_max = self.run.t_end.min(dt_out);
+    }
+
     /// Reads and validates a run.toml; every failure is one line naming the file and key.
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;

@@ -107,15 +107,15 @@ fn collapse_pictures_and_diagnostics_from_a_short_run() {
     println!("column density holds {held:.6} of {mass:.6} (code units)");
     assert!((held / mass - 1.0).abs() < 0.01, "{held} vs {mass}");
     // every quantity of the command-line contract (spec interface.md) draws a slice
+    let slice = View::Slice {
+        axis: 1,
+        value: 0.0,
+    };
     for name in [
         "density", "speed", "vz", "bfield", "current", "beta", "divb", "alpha", "alphab",
     ] {
         let quantity = <RenderQuantity as clap::ValueEnum>::from_str(name, false).unwrap();
         let out = dir.path().join(format!("{name}.png"));
-        let slice = View::Slice {
-            axis: 1,
-            value: 0.0,
-        };
         lodestar::figures::render_snapshot(&snap, quantity, slice, Some(2.0), 32, true, &out)
             .unwrap();
         assert_eq!(&std::fs::read(&out).unwrap()[1..4], b"PNG", "{name}");
@@ -125,10 +125,7 @@ fn collapse_pictures_and_diagnostics_from_a_short_run() {
         &snap.parts,
         &snap.eos,
         RenderQuantity::Vz,
-        View::Slice {
-            axis: 1,
-            value: 0.0,
-        },
+        slice,
         [-2.0, 2.0, -2.0, 2.0],
         32,
         32,

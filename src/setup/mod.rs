@@ -29,7 +29,7 @@ pub fn adiabatic_params(
     t_end: f64,
     dt_out: f64,
 ) -> RunParams {
-    RunParams {
+    let mut params = RunParams {
         run: RunSection {
             problem: problem.to_string(),
             t_end,
@@ -60,7 +60,8 @@ pub fn adiabatic_params(
             tol: 1e-5,
             c_courant: 0.3,
             c_force: 0.3,
-            dt_max: t_end.min(dt_out),
+            // set with the interval below
+            dt_max: t_end,
             dt_initial: 0.0,
             step_bins: false,
             block_steps: false,
@@ -69,7 +70,9 @@ pub fn adiabatic_params(
         mhd: None,
         gravity: None,
         sinks: None,
-    }
+    };
+    params.set_dt_out(dt_out);
+    params
 }
 
 /// Particle arrangement of a uniform region.
