@@ -16,15 +16,9 @@ Needs h5py and numpy. Distances are plain, not to the nearest periodic image: th
 sink sits far from the box's edges. The default t_ff is the one `lodestar setup collapse`
 prints for the paper's cloud (24 442 yr).
 """
-import argparse
-import glob
-import os
-
-import h5py
 import numpy as np
 
-AU_CM = 1.496e13
-YR_S = 3.15576e7
+from sink_snapshots import AU_CM, YR_S, parser, print_tables, with_sink
 
 
 def neighbours_of(i, x, h):
@@ -34,25 +28,13 @@ def neighbours_of(i, x, h):
 
 
 def rows(run, threshold_kms, every, tff_yr):
-    snaps = sorted(glob.glob(os.path.join(run, "snap_*.h5")))[::every]
-    for path in snaps:
-        with h5py.File(path, "r") as f:
-            header = f["header"]
-            if int(header["nptmass"][()]) == 0:
-                continue
-            udist, utime = header["udist"][()], header["utime"][()]
-            time_yr = header["time"][()] * utime / YR_S
-            sinks = f["sinks"]
-            k = int(np.argmax(sinks["m"][:]))
-            xs, vs, ms = sinks["xyz"][k], sinks["vxyz"][k], sinks["m"][k]
-            p = f["particles"]
-            gas = p["itype"][:] > 0
-            x = p["xyz"][:][gas]
-            v = p["vxyz"][:][gas]
-            h = p["h"][:][gas]
-            rho = p["rho"][:][gas]
-            u = p["u"][:][gas]
-            b2 = np.sum(p["Bxyz"][:][gas] ** 2, axis=1)
+    for snap in with_sink(run, every):
+        p = snap.particles
+        gas = p["itype"] > 0
+        x, v, h = p["xyz"][gas], p["vxyz"][gas], p["h"][gas]
+        rho, u = p["rho"][gas], p["u"][gas]
+        b2 = np.sum(p["Bxyz"][gas] ** 2, axis=1)
+        xs, vs, udist, utime = snap.sink_xyz, snap.sink_vxyz, snap.udist, snap.utime
         dx = x - xs
         r = np.linalg.norm(dx, axis=1)
         v_r = np.einsum("ij,ij->i", dx, v - vs) / np.where(r > 0, r, 1.0)
@@ -64,9 +46,9 @@ def rows(run, threshold_kms, every, tff_yr):
         nb = neighbours_of(i, x, h)
         h_ratio = h[i] / h[nb].min() if len(nb) else float("nan")
         yield (
-            os.path.basename(path),
-            time_yr / tff_yr,
-            ms,
+            snap.name,
+            snap.time * utime / YR_S / tff_yr,
+            snap.sink_m,
             int(fast.sum()),
             v_r[i] * kms,
             r[i] * udist / AU_CM,
@@ -78,17 +60,17 @@ def rows(run, threshold_kms, every, tff_yr):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="+")
+    ap = parser(__doc__)
     ap.add_argument("--threshold", type=float, default=5.0, help="km/s (default 5)")
-    ap.add_argument("--every", type=int, default=1, help="take every n-th snapshot")
     ap.add_argument("--tff-yr", type=float, default=24442.0, help="free-fall time [yr]")
     a = ap.parse_args()
-    for run in a.runs:
-        print(f"{run}: gas moving away from the sink faster than {a.threshold:g} km/s")
-        print("  snapshot        t/t_ff  M_sink   n_fast  v_fastest  r [au]   beta   n_neigh  h/h_min  beta_min")
-        for row in rows(run, a.threshold, a.every, a.tff_yr):
-            print("  {}  {:6.3f}  {:6.3f}  {:6d}  {:8.2f}  {:7.0f}  {:7.3g}  {:6d}  {:7.1f}  {:8.2g}".format(*row))
+    print_tables(
+        a.runs,
+        f"{{run}}: gas moving away from the sink faster than {a.threshold:g} km/s",
+        "snapshot        t/t_ff  M_sink   n_fast  v_fastest  r [au]   beta   n_neigh  h/h_min  beta_min",
+        lambda run: rows(run, a.threshold, a.every, a.tff_yr),
+        "{}  {:6.3f}  {:6.3f}  {:6d}  {:8.2f}  {:7.0f}  {:7.3g}  {:6d}  {:7.1f}  {:8.2g}",
+    )
 
 
 if __name__ == "__main__":

@@ -13,36 +13,20 @@ standard and average-h formalisms after the sink forms.
 Needs h5py and numpy. Distances are plain, not to the nearest periodic image: the collapse's
 sink sits far from the box's edges.
 """
-import argparse
-import glob
-import os
-
-import h5py
 import numpy as np
 
-AU_CM = 1.496e13
+from sink_snapshots import AU_CM, parser, print_tables, with_sink
 
 
 def rows(run, radius_au, every):
-    snaps = sorted(glob.glob(os.path.join(run, "snap_*.h5")))[::every]
-    for path in snaps:
-        with h5py.File(path, "r") as f:
-            header = f["header"]
-            if int(header["nptmass"][()]) == 0:
-                continue
-            udist = float(header["udist"][()])
-            utime = float(header["utime"][()])
-            umagfd = float(header["umagfd"][()])
-            au = AU_CM / udist
-            kms = udist / utime / 1e5
-            p = f["particles"]
-            x, v = p["xyz"][:], p["vxyz"][:]
-            bfield, rho, u = p["Bxyz"][:], p["rho"][:], p["u"][:]
-            m, h, divb = p["mass"][:], p["h"][:], p["divB"][:]
-            sinks = f["sinks"]
-            s = int(np.argmax(sinks["m"][:]))
-            xs, vs = sinks["xyz"][s], sinks["vxyz"][s]
-            time = float(header["time"][()])
+    for snap in with_sink(run, every):
+        au = AU_CM / snap.udist
+        kms = snap.udist / snap.utime / 1e5
+        p = snap.particles
+        x, v = p["xyz"], p["vxyz"]
+        bfield, rho, u = p["Bxyz"], p["rho"], p["u"]
+        m, h, divb = p["mass"], p["h"], p["divB"]
+        xs, vs = snap.sink_xyz, snap.sink_vxyz
         r = np.linalg.norm(x - xs, axis=1) / au
         b2 = (bfield**2).sum(axis=1)
         b = np.sqrt(b2)
@@ -55,10 +39,10 @@ def rows(run, radius_au, every):
         around = r < 10.0 * radius_au
         vmax = np.linalg.norm(v[around] - vs, axis=1).max() * kms
         yield (
-            os.path.basename(path),
-            time,
+            snap.name,
+            snap.time,
             near.sum(),
-            np.median(b[near]) * umagfd,
+            np.median(b[near]) * snap.umagfd,
             np.median(beta),
             emag,
             err.mean(),
@@ -67,16 +51,16 @@ def rows(run, radius_au, every):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+")
+    ap = parser(__doc__)
     ap.add_argument("--radius", type=float, default=20.0, help="radius about the sink [au]")
-    ap.add_argument("--every", type=int, default=1, help="every n-th snapshot")
     a = ap.parse_args()
-    for run in a.runs:
-        print(f"{run}: gas within {a.radius:g} au of the sink")
-        print("  snapshot        time       n   |B| [G]     beta    E_mag   h|divB|/|B|  v_max [km/s]")
-        for name, t, n, b, beta, emag, err, vmax in rows(run, a.radius, a.every):
-            print(f"  {name}  {t:.4e}  {n:5d}  {b:8.3f}  {beta:7.3g}  {emag:.2e}  {err:11.3f}  {vmax:12.1f}")
+    print_tables(
+        a.runs,
+        f"{{run}}: gas within {a.radius:g} au of the sink",
+        "snapshot        time       n   |B| [G]     beta    E_mag   h|divB|/|B|  v_max [km/s]",
+        lambda run: rows(run, a.radius, a.every),
+        "{}  {:.4e}  {:5d}  {:8.3f}  {:7.3g}  {:.2e}  {:11.3f}  {:12.1f}",
+    )
 
 
 if __name__ == "__main__":
