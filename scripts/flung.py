@@ -5,7 +5,7 @@ The paper (Lewis, Bate & Price 2015, section 2.2) traces the standard formalism'
 to particles whose neighbours have far smaller smoothing lengths. For every snapshot of each
 run directory that has a sink this prints: the time in t_ff, the sink mass [M_sun], how many
 gas particles move away from the most massive sink faster than THRESHOLD km/s, and for the
-fastest of them its radial speed [km/s], distance [au], plasma beta (2P/B^2 with
+one moving away fastest its radial speed [km/s], distance [au], plasma beta (2P/B^2 with
 P = (2/3) rho u, the snapshot's u), neighbour count (r < 2 max(h_a, h_b), the pairs the force
 loop sums) and h over the smallest neighbour h; and the smallest plasma beta of any gas
 particle. Used in docs/validation.md (P2) to compare the formalisms and the sink radii.
