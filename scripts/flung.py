@@ -28,7 +28,7 @@ def neighbours_of(i, x, h):
 
 
 def rows(run, threshold_kms, every, tff_yr):
-    for snap in with_sink(run, every):
+    for snap in with_sink(run, ("itype", "xyz", "vxyz", "h", "rho", "u", "Bxyz"), every):
         p = snap.particles
         gas = p["itype"] > 0
         x, v, h = p["xyz"][gas], p["vxyz"][gas], p["h"][gas]

@@ -19,7 +19,7 @@ from sink_snapshots import AU_CM, parser, print_tables, with_sink
 
 
 def rows(run, radius_au, every):
-    for snap in with_sink(run, every):
+    for snap in with_sink(run, ("xyz", "vxyz", "Bxyz", "rho", "u", "mass", "h", "divB"), every):
         au = AU_CM / snap.udist
         kms = snap.udist / snap.utime / 1e5
         p = snap.particles

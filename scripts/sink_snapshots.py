@@ -1,11 +1,11 @@
 """The snapshots of a collapse run that hold a sink, read for the analysis scripts.
 
     from sink_snapshots import with_sink
-    for snap in with_sink(run, every): ...
+    for snap in with_sink(run, ("xyz", "vxyz"), every): ...
 
 Each item has the file name, the header's time, udist, utime and umagfd (code units,
-cgs), the most massive sink's position, velocity and mass, and the particles' arrays
-(`snap.particles["xyz"]` etc., whole, not only the gas). Needs h5py and numpy.
+cgs), the most massive sink's position, velocity and mass, and the particle arrays
+named in `fields` (`snap.particles["xyz"]` etc., whole, not only the gas). Needs h5py and numpy.
 """
 import argparse
 import glob
@@ -19,7 +19,7 @@ AU_CM = 1.496e13
 YR_S = 3.15576e7
 
 
-def with_sink(run, every=1):
+def with_sink(run, fields, every=1):
     for path in sorted(glob.glob(os.path.join(run, "snap_*.h5")))[::every]:
         with h5py.File(path, "r") as f:
             header = f["header"]
@@ -33,7 +33,7 @@ def with_sink(run, every=1):
                 sink_xyz=sinks["xyz"][k],
                 sink_vxyz=sinks["vxyz"][k],
                 sink_m=float(sinks["m"][k]),
-                particles={key: f["particles"][key][:] for key in f["particles"]},
+                particles={key: f["particles"][key][:] for key in fields},
             )
 
 
