@@ -1,4 +1,4 @@
-//! MHD test problems end to end, reduced for CI (tests.md M1, M3, M5, M7); the full
+//! MHD test problems end to end, reduced for CI (tests.md M1, M2, M3, M5, M6, M7); the full
 //! resolutions run through `lodestar validate mhd`.
 #![allow(clippy::needless_range_loop)]
 
@@ -56,6 +56,42 @@ fn m1_brio_wu_plateaus() {
             .map(|(i, _)| lodestar::diagnostics::divb_error(&p, i))
             .fold(0.0, f64::max);
     assert!(divb_max < 0.1, "max h|∇·B|/|B| = {divb_max}");
+}
+
+/// M2 at the CI size (192 particles along x in [−½, ½]): the six wide states between the
+/// seven waves, every quantity, against the grid reference; the two narrow states (between
+/// each rotational discontinuity and its slow shock, 0.025 wide) are resolved only at the
+/// ≥ 800 particles of tests.md, where `lodestar validate mhd` checks them too.
+#[test]
+fn m2_ryu_jones_2a_plateaus() {
+    let dir = tempfile::tempdir().unwrap();
+    let made = mhd::ryu_jones_2a(96, Lattice::Closepacked, 0.2, Formalism::AverageH).unwrap();
+    let domain = made.1.domain;
+    let p = run(dir.path(), made);
+    let report = validate::ryu_jones_plateaus(&p, 5.0 / 3.0, false);
+    print!("{}", report.render());
+    for c in &report.checks {
+        assert!(c.pass, "{} = {} (target {})", c.name, c.value, c.target);
+    }
+    let pairing = validate::closest_pair(&p, &domain);
+    println!("closest pair: {pairing:.3} h");
+    assert!(pairing > 0.3, "particles pair: closest {pairing} h");
+}
+
+/// M6 at nx = 64 (the disc at 128): E_kin, E_mag and E_th at t = 0.15 against the grid
+/// reference, at tolerances twice those of nx = 128, and u > 0 everywhere.
+#[test]
+fn m6_rotor_energies() {
+    let dir = tempfile::tempdir().unwrap();
+    let nx = 64;
+    let made = mhd::rotor(nx, Lattice::Closepacked, 0.15, Formalism::AverageH).unwrap();
+    let prm = made.1.clone();
+    let p = run(dir.path(), made);
+    let report = validate::rotor_energies(&p, &prm, nx);
+    print!("{}", report.render());
+    for c in &report.checks {
+        assert!(c.pass, "{} = {} (target {})", c.name, c.value, c.target);
+    }
 }
 
 /// M3 on the bcc lattice (the one SPH pressure holds stable): the amplitude loss falls at

@@ -85,57 +85,186 @@ fn mean_in(p: &Particles, lo: f64, hi: f64, f: impl Fn(usize) -> f64) -> f64 {
     s / n.max(1) as f64
 }
 
+/// A plateau of a shock tube's solution: its name, x range, and the reference values of
+/// ρ, v_x, v_y, v_z, P, B_y and B_z there (`None`: not checked).
+type Plateau = (&'static str, f64, f64, [Option<f64>; 7]);
+
+/// The mean of each quantity over the particles of each plateau against the reference:
+/// within 3% in ρ, P and B, and 0.05 in v. `test` prefixes the check names.
+fn tube_plateaus(p: &Particles, gamma: f64, test: &str, plateaus: &[Plateau]) -> Report {
+    let quantities: [(&str, &dyn Fn(usize) -> f64); 7] = [
+        ("rho", &|i| p.rho[i]),
+        ("vx", &|i| p.vel[0][i]),
+        ("vy", &|i| p.vel[1][i]),
+        ("vz", &|i| p.vel[2][i]),
+        ("P", &|i| (gamma - 1.0) * p.rho[i] * p.u[i]),
+        ("By", &|i| p.bfield[1][i]),
+        ("Bz", &|i| p.bfield[2][i]),
+    ];
+    let mut r = Report::default();
+    for &(name, lo, hi, refs) in plateaus {
+        for ((q, value), reference) in quantities.iter().zip(refs) {
+            let Some(reference) = reference else { continue };
+            let velocity = q.starts_with('v');
+            let tol = if velocity {
+                0.05
+            } else {
+                0.03 * reference.abs()
+            };
+            r.within(
+                format!("{test} {name}: {q}"),
+                mean_in(p, lo, hi, value),
+                reference,
+                tol,
+            );
+        }
+    }
+    r
+}
+
 /// Brio–Wu plateaus at t = 0.1 against tests.md M1 (HLL reference at 10⁴ cells), each
-/// region shrunk to its inner part, away from the smeared waves: within 3% in ρ, P, B_y
-/// and 0.05 in v_x, v_y.
+/// region shrunk to its inner part, away from the smeared waves: ρ, v_x, v_y, P and B_y.
 pub fn brio_wu_plateaus(p: &Particles, gamma: f64) -> Report {
-    // (name, x range, ρ, v_x, v_y, P, B_y)
-    let regions: [(&str, f64, f64, [f64; 5]); 6] = [
-        ("left state", -0.40, -0.20, [1.0, 0.0, 0.0, 1.0, 1.0]),
+    let state = |rho, vx, vy, pressure, by| {
+        [
+            Some(rho),
+            Some(vx),
+            Some(vy),
+            None,
+            Some(pressure),
+            Some(by),
+            None,
+        ]
+    };
+    let plateaus: [Plateau; 6] = [
+        ("left state", -0.40, -0.20, state(1.0, 0.0, 0.0, 1.0, 1.0)),
         (
             "fast rarefaction",
             -0.075,
             -0.05,
-            [0.6763, 0.6368, -0.2334, 0.4573, 0.5849],
+            state(0.6763, 0.6368, -0.2334, 0.4573, 0.5849),
         ),
         (
             "left of contact",
             0.0,
             0.035,
-            [0.6964, 0.5988, -1.5833, 0.5158, -0.5341],
+            state(0.6964, 0.5988, -1.5833, 0.5158, -0.5341),
         ),
         (
             "right of contact",
             0.08,
             0.13,
-            [0.2353, 0.5989, -1.5834, 0.5159, -0.5340],
+            state(0.2353, 0.5989, -1.5834, 0.5159, -0.5340),
         ),
         (
             "after slow shock",
             0.175,
             0.29,
-            [0.1170, -0.2396, -0.1668, 0.0876, -0.9026],
+            state(0.1170, -0.2396, -0.1668, 0.0876, -0.9026),
         ),
-        ("right state", 0.40, 0.45, [0.125, 0.0, 0.0, 0.1, -1.0]),
+        ("right state", 0.40, 0.45, state(0.125, 0.0, 0.0, 0.1, -1.0)),
     ];
+    tube_plateaus(p, gamma, "M1", &plateaus)
+}
+
+/// Ryu & Jones 2a plateaus at t = 0.2 (tests.md M2) against the grid reference of
+/// `scripts/mhd_reference.py tube ryu-jones-2a` (HLL, 16 000 cells on [−1, 1]; it gives the
+/// M1 table to 0.15%): the states between the seven waves (fast shock, rotational
+/// discontinuity and slow shock on each side, and the contact), every quantity. The two
+/// states between a rotational discontinuity and its slow shock are 0.024 and 0.025 wide;
+/// `narrow` adds them (their windows are 6 and 13 thousandths, a few h at ≥ 800 particles
+/// along x, where tests.md asks for every discontinuity sharp).
+// v_z = 0.3010 after the left rotational wave is a measured value, not log10(2)
+#[allow(clippy::approx_constant)]
+pub fn ryu_jones_plateaus(p: &Particles, gamma: f64, narrow: bool) -> Report {
+    let state = |v: [f64; 7]| v.map(Some);
+    // the initial fields, B/√4π as the setup enters them
+    let s = 1.0 / (4.0 * std::f64::consts::PI).sqrt();
+    let wide: [Plateau; 6] = [
+        (
+            "left state",
+            -0.30,
+            -0.22,
+            state([1.08, 1.2, 0.01, 0.5, 0.95, 3.6 * s, 2.0 * s]),
+        ),
+        (
+            "after left fast shock",
+            -0.16,
+            0.0,
+            state([1.4903, 0.6059, 0.1124, 0.5569, 1.6558, 1.4383, 0.7991]),
+        ),
+        (
+            "after left slow shock",
+            0.065,
+            0.105,
+            state([1.6340, 0.5754, 0.0476, 0.2473, 1.9318, 1.4125, 0.4377]),
+        ),
+        (
+            "after contact",
+            0.13,
+            0.17,
+            state([1.4733, 0.5754, 0.0476, 0.2474, 1.9318, 1.4125, 0.4377]),
+        ),
+        (
+            "after right rotational",
+            0.23,
+            0.43,
+            state([1.3090, 0.5343, -0.0946, -0.0473, 1.5844, 1.5079, 0.7539]),
+        ),
+        (
+            "right state",
+            0.47,
+            0.55,
+            state([1.0, 0.0, 0.0, 0.0, 1.0, 4.0 * s, 2.0 * s]),
+        ),
+    ];
+    let between: [Plateau; 2] = [
+        (
+            "after left rotational",
+            0.039,
+            0.045,
+            state([1.4907, 0.6058, 0.2210, 0.3010, 1.6568, 1.5711, 0.4868]),
+        ),
+        (
+            "after right slow shock",
+            0.186,
+            0.199,
+            state([1.3092, 0.5344, -0.1837, 0.1757, 1.5850, 1.6100, 0.4989]),
+        ),
+    ];
+    let plateaus: Vec<Plateau> = if narrow {
+        wide.iter().chain(&between).copied().collect()
+    } else {
+        wide.to_vec()
+    };
+    tube_plateaus(p, gamma, "M2", &plateaus)
+}
+
+/// Magnetic rotor at t = 0.15 (tests.md M6), run with `nx` particles along x, against the
+/// grid reference of `scripts/mhd_reference.py plane rotor` (HLL with GLM cleaning, 512²
+/// cells: E_kin 0.10358, E_mag 1.10858, E_th 2.59584; at 256² 0.09946, 1.10369, 2.60489, so
+/// the grid's E_kin is itself good to about 4%): per unit area, E_kin within 5%, E_mag 3% and
+/// E_th 1% at nx = 128, the tolerances growing as 128/nx (the errors of both schemes at
+/// these shocks are first order in the resolution); and no negative thermal energy.
+pub fn rotor_energies(p: &Particles, prm: &RunParams, nx: usize) -> Report {
+    let width = thickness(&prm.domain);
+    let t = totals(p, prm);
+    let coarsening = 128.0 / nx as f64;
     let mut r = Report::default();
-    for (name, lo, hi, refs) in regions {
-        let measured = [
-            mean_in(p, lo, hi, |i| p.rho[i]),
-            mean_in(p, lo, hi, |i| p.vel[0][i]),
-            mean_in(p, lo, hi, |i| p.vel[1][i]),
-            mean_in(p, lo, hi, |i| (gamma - 1.0) * p.rho[i] * p.u[i]),
-            mean_in(p, lo, hi, |i| p.bfield[1][i]),
-        ];
-        for (k, q) in ["rho", "vx", "vy", "P", "By"].iter().enumerate() {
-            let tol = if k == 1 || k == 2 {
-                0.05
-            } else {
-                0.03 * refs[k].abs()
-            };
-            r.within(format!("M1 {name}: {q}"), measured[k], refs[k], tol);
-        }
+    for (name, value, reference, tol) in [
+        ("E_kin", t.ekin, 0.10358, 0.05),
+        ("E_mag", t.emag, 1.10858, 0.03),
+        ("E_th", t.etherm, 2.59584, 0.01),
+    ] {
+        r.within(
+            format!("M6 nx {nx}: {name}(0.15) per unit area"),
+            value / width,
+            reference,
+            tol * coarsening * reference,
+        );
     }
+    let u_min = p.u.iter().copied().fold(f64::INFINITY, f64::min);
+    r.add(format!("M6 nx {nx}: smallest u"), u_min, "> 0", u_min > 0.0);
     r
 }
 
@@ -265,7 +394,7 @@ fn ev_column(dir: &Path, name: &str) -> Result<Vec<f64>> {
     Ok(rows.iter().map(|r| r[k]).collect())
 }
 
-/// Runs M1, M3, M4, M5 and M7 at the resolutions of tests.md into `out`, printing each
+/// Runs M1–M7 at the resolutions of tests.md into `out`, printing each
 /// figure beside its target as it comes; `quick` halves every resolution.
 pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
     let scale = |n: usize| if quick { n / 2 } else { n };
@@ -292,6 +421,33 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
         "> 0.3 (no pairing)",
         pair > 0.3,
     );
+    show(&r, from);
+
+    // M2 Ryu & Jones 2a: ≥ 800 particles along x over [−½, ½] (2 nx), every plateau
+    // between the seven waves
+    let from = r.checks.len();
+    let nx = scale(400);
+    let made = mhd::ryu_jones_2a(nx, Lattice::Closepacked, 0.2, formalism)?;
+    let params_domain = made.1.domain;
+    let p = fresh_run(&out.join("ryu-jones-2a"), made)?;
+    r.checks
+        .extend(ryu_jones_plateaus(&p, 5.0 / 3.0, !quick).checks);
+    let pair = closest_pair(&p, &params_domain);
+    r.add(
+        "M2 closest pair / h",
+        pair,
+        "> 0.3 (no pairing)",
+        pair > 0.3,
+    );
+    show(&r, from);
+
+    // M6 magnetic rotor at nx = 128 (the disc at 256): energies at t = 0.15
+    let from = r.checks.len();
+    let nx = scale(128);
+    let made = mhd::rotor(nx, Lattice::Closepacked, 0.15, formalism)?;
+    let params = made.1.clone();
+    let p = fresh_run(&out.join("rotor"), made)?;
+    r.checks.extend(rotor_energies(&p, &params, nx).checks);
     show(&r, from);
 
     // M3 Alfvén wave after one period at nx = 16 … 128 on the bcc lattice
