@@ -394,6 +394,27 @@ fn ev_column(dir: &Path, name: &str) -> Result<Vec<f64>> {
     Ok(rows.iter().map(|r| r[k]).collect())
 }
 
+/// Runs a shock tube into `dir` and adds its plateau checks and its closest pair.
+fn tube_checks(
+    r: &mut Report,
+    dir: &Path,
+    test: &str,
+    made: (Particles, RunParams),
+    plateaus: impl Fn(&Particles) -> Report,
+) -> Result<()> {
+    let domain = made.1.domain;
+    let p = fresh_run(dir, made)?;
+    r.checks.extend(plateaus(&p).checks);
+    let pair = closest_pair(&p, &domain);
+    r.add(
+        format!("{test} closest pair / h"),
+        pair,
+        "> 0.3 (no pairing)",
+        pair > 0.3,
+    );
+    Ok(())
+}
+
 /// Runs M1–M7 at the resolutions of tests.md into `out`, printing each
 /// figure beside its target as it comes; `quick` halves every resolution.
 pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
@@ -404,41 +425,32 @@ pub fn mhd(out: &Path, quick: bool, formalism: Formalism) -> Result<Report> {
     // M1 Brio–Wu: ≥ 400 particles along x over [−½, ½] (nx per 0.5 left + nx/2 right)
     let from = r.checks.len();
     let nx = scale(272);
-    let made = mhd::briowu(nx, Lattice::Closepacked, 0.1, formalism)?;
-    let params_domain = made.1.domain;
-    let p = fresh_run(&out.join("briowu"), made)?;
-    r.checks.extend(brio_wu_plateaus(&p, 2.0).checks);
     r.add(
         "M1 particles along x in [−0.5, 0.5]",
         (nx + nx / 2) as f64,
         "≥ 400",
         nx + nx / 2 >= 400,
     );
-    let pair = closest_pair(&p, &params_domain);
-    r.add(
-        "M1 closest pair / h",
-        pair,
-        "> 0.3 (no pairing)",
-        pair > 0.3,
-    );
+    let made = mhd::briowu(nx, Lattice::Closepacked, 0.1, formalism)?;
+    tube_checks(&mut r, &out.join("briowu"), "M1", made, |p| {
+        brio_wu_plateaus(p, 2.0)
+    })?;
     show(&r, from);
 
     // M2 Ryu & Jones 2a: ≥ 800 particles along x over [−½, ½] (2 nx), every plateau
     // between the seven waves
     let from = r.checks.len();
     let nx = scale(400);
-    let made = mhd::ryu_jones_2a(nx, Lattice::Closepacked, 0.2, formalism)?;
-    let params_domain = made.1.domain;
-    let p = fresh_run(&out.join("ryu-jones-2a"), made)?;
-    r.checks
-        .extend(ryu_jones_plateaus(&p, 5.0 / 3.0, !quick).checks);
-    let pair = closest_pair(&p, &params_domain);
     r.add(
-        "M2 closest pair / h",
-        pair,
-        "> 0.3 (no pairing)",
-        pair > 0.3,
+        "M2 particles along x in [−0.5, 0.5]",
+        (2 * nx) as f64,
+        "≥ 800",
+        2 * nx >= 800,
     );
+    let made = mhd::ryu_jones_2a(nx, Lattice::Closepacked, 0.2, formalism)?;
+    tube_checks(&mut r, &out.join("ryu-jones-2a"), "M2", made, |p| {
+        ryu_jones_plateaus(p, 5.0 / 3.0, !quick)
+    })?;
     show(&r, from);
 
     // M6 magnetic rotor at nx = 128 (the disc at 256): energies at t = 0.15
