@@ -5,14 +5,15 @@ Dedner GLM cleaning in 2D), written for this project with numpy and sharing noth
 Lodestar. Units as in Lodestar's setups: mu0 = 1, so B is the Gaussian B / sqrt(4 pi).
 
     python3 scripts/mhd_reference.py tube briowu --cells 10000      # tests.md M1 table
-    python3 scripts/mhd_reference.py tube ryu-jones-2a --cells 20000  # M2 plateaus
+    python3 scripts/mhd_reference.py tube ryu-jones-2a --cells 16000  # M2 plateaus
     python3 scripts/mhd_reference.py plane orszag-tang --cells 128  # M4: E_kin, E_mag at 0.5
-    python3 scripts/mhd_reference.py plane rotor --cells 400        # M6: energies at 0.15
+    python3 scripts/mhd_reference.py plane rotor --cells 512        # M6: energies at 0.15
 
 `tube` prints, for each plateau window of the problem, the mean of rho, v, P and B over the
 cells inside it; `plane` prints the energies per unit area (E_kin, E_mag, E_th) and the
 extremes of rho and P at the problem's output times. The Brio-Wu and Orszag-Tang runs are
-the check on the scheme itself: tests.md lists HLL values for both.
+the check on the scheme itself: tests.md lists HLL values for both. On one core of the
+2026-12-23 VM they took about 2, 8, 1 and 20 minutes.
 """
 import argparse
 
