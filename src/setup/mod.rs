@@ -234,7 +234,8 @@ pub struct TubeState {
 
 /// A shock tube as a thin periodic 3D slab: `left` for −1 ≤ x < 0, `right` for 0 ≤ x < 1.
 /// The box is periodic, so a mirrored Riemann problem sits at x = ±1; its waves stay
-/// outside |x| < 0.6 over the standard run times. `nx` counts particles per 0.5 in x on the
+/// outside |x| < 0.6 over the standard run times of Sod and Brio–Wu (Ryu–Jones 2a's fast
+/// wave from x = −1 reaches x = −0.41 by t = 0.2). `nx` counts particles per 0.5 in x on the
 /// left; the slab is `ny` left rows (and layers) thick in y and z. Where ρ_L/ρ_R is a cube
 /// (8 for Sod and Brio–Wu) the masses are equal and the right lattice is coarser; otherwise
 /// both sides share the lattice and the masses differ. A tube with a field has MHD arrays;
