@@ -35,14 +35,19 @@ def main():
     m_node[-1] = 0.5 * dm
     q_quad, q_lin = 2.0, 0.5
 
-    def shell_state(r, v, e):
-        vol = 4.0 * np.pi / 3.0 * (r[1:] ** 3 - r[:-1] ** 3)
+    def volumes(r):
+        return 4.0 * np.pi / 3.0 * (r[1:] ** 3 - r[:-1] ** 3)
+
+    def shell_state(r, e):
+        vol = volumes(r)
         rho = dm / vol
         p = (gamma - 1.0) * rho * e
-        cs = np.sqrt(gamma * p / rho)
+        return vol, rho, p, np.sqrt(gamma * p / rho)
+
+    def viscous_pressure(rho, cs, v):
+        """von Neumann-Richtmyer q with a linear term, in the shells that converge."""
         dv = v[1:] - v[:-1]
-        q = np.where(dv < 0.0, rho * (q_quad * dv * dv - q_lin * cs * dv), 0.0)
-        return vol, rho, p, q, cs
+        return np.where(dv < 0.0, rho * (q_quad * dv * dv - q_lin * cs * dv), 0.0)
 
     def acceleration(r, p_total):
         acc = np.zeros(n + 1)
@@ -62,8 +67,8 @@ def main():
         return e_kin, e_th, e_pot
 
     t = 0.0
-    vol, rho, p, q, cs = shell_state(r, v, e)
-    acc = acceleration(r, p + q)
+    vol, rho, p, cs = shell_state(r, e)
+    acc = acceleration(r, p)  # at rest: no viscous pressure
     print(f"Evrard collapse, {n} equal-mass shells (1D Lagrangian, kick-drift-kick)")
     print(f"{'t':>6s} {'E_kin':>9s} {'E_th':>9s} {'E_pot':>9s} {'E_tot':>9s}")
     outputs = list(np.arange(0.0, a.t_end + 1e-9, a.every))
@@ -77,28 +82,25 @@ def main():
         dt = a.courant * np.min(dr / (cs + np.abs(v[1:] - v[:-1]) + 1e-30))
         dt = min(dt, outputs[0] - t)
         # the viscous pressure of the step, from the half-step velocities, enters both kicks
-        # and the pdV work alike (one fixed-point pass: predict v_half with the last q)
+        # and the pdV work alike (two fixed-point passes from v_half predicted with the last q)
         v_half = v + 0.5 * dt * acc
         for _ in range(2):
-            r_new = r + dt * v_half
-            vol_new = 4.0 * np.pi / 3.0 * (r_new[1:] ** 3 - r_new[:-1] ** 3)
-            rho_new = dm / vol_new
-            dv_half = v_half[1:] - v_half[:-1]
-            rho_mid = 0.5 * (rho + rho_new)
-            q_half = np.where(dv_half < 0.0, rho_mid * (q_quad * dv_half ** 2 - q_lin * cs * dv_half), 0.0)
+            rho_new = dm / volumes(r + dt * v_half)
+            q_half = viscous_pressure(0.5 * (rho + rho_new), cs, v_half)
             v_half = v + 0.5 * dt * acceleration(r, p + q_half)
         r_new = r + dt * v_half
-        vol_new = 4.0 * np.pi / 3.0 * (r_new[1:] ** 3 - r_new[:-1] ** 3)
+        vol_new = volumes(r_new)
         dvol = vol_new - vol
         rho_new = dm / vol_new
         e_pred = e - (p + q_half) * dvol / dm
         p_pred = (gamma - 1.0) * rho_new * e_pred
         e = e - (0.5 * (p + p_pred) + q_half) * dvol / dm
         r = r_new
-        vol, rho, p, q, cs = shell_state(r, v_half, e)
+        vol, rho, p, cs = shell_state(r, e)
         acc = acceleration(r, p + q_half)
         v = v_half + 0.5 * dt * acc
         t += dt
+
 
 if __name__ == "__main__":
     main()

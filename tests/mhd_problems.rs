@@ -25,6 +25,19 @@ fn column(dir: &Path, name: &str) -> Vec<f64> {
     rows.iter().map(|r| r[k]).collect()
 }
 
+/// Every check of `report` passes, except those named in `exempt`.
+fn assert_passes(report: &validate::Report, exempt: &[&str]) {
+    for c in &report.checks {
+        assert!(
+            c.pass || exempt.contains(&c.name.as_str()),
+            "{} = {} (target {})",
+            c.name,
+            c.value,
+            c.target
+        );
+    }
+}
+
 #[test]
 fn m1_brio_wu_plateaus() {
     let dir = tempfile::tempdir().unwrap();
@@ -37,16 +50,7 @@ fn m1_brio_wu_plateaus() {
     // the contact sits 4.0% low (start-up heating at the contact); it converges to −2.5% at
     // the ≥ 400 particles of tests.md, where `lodestar validate mhd` asserts it. Every
     // other plateau value meets the full-resolution tolerances here already.
-    let contact = "M1 right of contact: rho";
-    for c in &report.checks {
-        assert!(
-            c.pass || c.name == contact,
-            "{} = {} (target {})",
-            c.name,
-            c.value,
-            c.target
-        );
-    }
+    assert_passes(&report, &["M1 right of contact: rho"]);
     let pairing = validate::closest_pair(&p, &domain);
     println!("closest pair: {pairing:.3} h");
     assert!(pairing > 0.3, "particles pair: closest {pairing} h");
@@ -70,9 +74,7 @@ fn m2_ryu_jones_2a_plateaus() {
     let p = run(dir.path(), made);
     let report = validate::ryu_jones_plateaus(&p, 5.0 / 3.0, false);
     print!("{}", report.render());
-    for c in &report.checks {
-        assert!(c.pass, "{} = {} (target {})", c.name, c.value, c.target);
-    }
+    assert_passes(&report, &[]);
     let pairing = validate::closest_pair(&p, &domain);
     println!("closest pair: {pairing:.3} h");
     assert!(pairing > 0.3, "particles pair: closest {pairing} h");
@@ -89,9 +91,7 @@ fn m6_rotor_energies() {
     let p = run(dir.path(), made);
     let report = validate::rotor_energies(&p, &prm, nx);
     print!("{}", report.render());
-    for c in &report.checks {
-        assert!(c.pass, "{} = {} (target {})", c.name, c.value, c.target);
-    }
+    assert_passes(&report, &[]);
 }
 
 /// M3 on the bcc lattice (the one SPH pressure holds stable): the amplitude loss falls at

@@ -77,14 +77,6 @@ impl Report {
     }
 }
 
-/// Mean of `f` over the particles with x in (lo, hi).
-fn mean_in(p: &Particles, lo: f64, hi: f64, f: impl Fn(usize) -> f64) -> f64 {
-    let (s, n) = (0..p.len())
-        .filter(|&i| p.pos[0][i] > lo && p.pos[0][i] < hi)
-        .fold((0.0, 0usize), |(s, n), i| (s + f(i), n + 1));
-    s / n.max(1) as f64
-}
-
 /// A plateau of a shock tube's solution: its name, x range, and the reference values of
 /// ρ, v_x, v_y, v_z, P, B_y and B_z there (`None`: not checked).
 type Plateau = (&'static str, f64, f64, [Option<f64>; 7]);
@@ -92,31 +84,28 @@ type Plateau = (&'static str, f64, f64, [Option<f64>; 7]);
 /// The mean of each quantity over the particles of each plateau against the reference:
 /// within 3% in ρ, P and B, and 0.05 in v. `test` prefixes the check names.
 fn tube_plateaus(p: &Particles, gamma: f64, test: &str, plateaus: &[Plateau]) -> Report {
-    let quantities: [(&str, &dyn Fn(usize) -> f64); 7] = [
-        ("rho", &|i| p.rho[i]),
-        ("vx", &|i| p.vel[0][i]),
-        ("vy", &|i| p.vel[1][i]),
-        ("vz", &|i| p.vel[2][i]),
-        ("P", &|i| (gamma - 1.0) * p.rho[i] * p.u[i]),
-        ("By", &|i| p.bfield[1][i]),
-        ("Bz", &|i| p.bfield[2][i]),
+    // (name, value of particle i, absolute tolerance; `None`: 3% of the reference)
+    type Quantity<'a> = (&'a str, &'a dyn Fn(usize) -> f64, Option<f64>);
+    let quantities: [Quantity; 7] = [
+        ("rho", &|i| p.rho[i], None),
+        ("vx", &|i| p.vel[0][i], Some(0.05)),
+        ("vy", &|i| p.vel[1][i], Some(0.05)),
+        ("vz", &|i| p.vel[2][i], Some(0.05)),
+        ("P", &|i| (gamma - 1.0) * p.rho[i] * p.u[i], None),
+        ("By", &|i| p.bfield[1][i], None),
+        ("Bz", &|i| p.bfield[2][i], None),
     ];
     let mut r = Report::default();
     for &(name, lo, hi, refs) in plateaus {
-        for ((q, value), reference) in quantities.iter().zip(refs) {
+        let inside: Vec<usize> = (0..p.len())
+            .filter(|&i| p.pos[0][i] > lo && p.pos[0][i] < hi)
+            .collect();
+        for ((q, value, absolute), reference) in quantities.iter().zip(refs) {
             let Some(reference) = reference else { continue };
-            let velocity = q.starts_with('v');
-            let tol = if velocity {
-                0.05
-            } else {
-                0.03 * reference.abs()
-            };
-            r.within(
-                format!("{test} {name}: {q}"),
-                mean_in(p, lo, hi, value),
-                reference,
-                tol,
-            );
+            let sum: f64 = inside.iter().map(|&i| value(i)).sum();
+            let mean = sum / inside.len().max(1) as f64;
+            let tol = absolute.unwrap_or(0.03 * reference.abs());
+            r.within(format!("{test} {name}: {q}"), mean, reference, tol);
         }
     }
     r
