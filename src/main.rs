@@ -176,7 +176,8 @@ enum Command {
     /// two formalisms), about 20 minutes, `--quick` a tenth of the particles; `collapse`:
     /// tests.md P2 with both formalisms, N_sphere = 3e4 and r_acc = 1 au, `--quick` 1e4 and
     /// 5 au). Run again after an interruption, each mhd and collapse run resumes from its
-    /// newest snapshot in `--out`
+    /// newest snapshot in `--out`, and the gravity suite reads the runs it finished there
+    /// (`--out`/gravity/*.toml) and redoes the rest
     Validate {
         /// which suite
         #[arg(value_parser = ["mhd", "gravity", "collapse"])]
@@ -184,7 +185,8 @@ enum Command {
         /// folder for the runs
         #[arg(long, default_value = "runs/validate")]
         out: PathBuf,
-        /// half the resolutions
+        /// smaller runs: half the resolutions (mhd), a tenth of the particles (gravity),
+        /// 1e4 particles and r_acc = 5 au (collapse)
         #[arg(long)]
         quick: bool,
         #[arg(long, default_value = "average-h", value_parser = clap::value_parser!(Formalism))]
@@ -943,7 +945,7 @@ fn execute(cli: Cli) -> Result<()> {
                 ));
             }
             let report = match suite.as_str() {
-                "gravity" => lodestar::validate::gravity::gravity(quick)?,
+                "gravity" => lodestar::validate::gravity::gravity(&out, quick)?,
                 "collapse" => {
                     let (n, r_acc) = if quick { (10_000, 5.0) } else { (30_000, 1.0) };
                     lodestar::validate::collapse::validate(&out, n, r_acc)?

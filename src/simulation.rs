@@ -29,7 +29,7 @@ pub enum KernelPath {
 }
 
 /// Work counters of a run.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Counters {
     /// derivative evaluations (density + force passes)
     pub evaluations: u64,

@@ -275,7 +275,6 @@ fn read_array<T: H5Type>(
         .map_err(|e| Error::snapshot(path, format!("/{gname}/{name}: {e}")))
 }
 
-/// Reads a snapshot, checking every dataset's presence and shape.
 /// Writes `bytes` to `path` through `path.partial` and a rename, so the file appears
 /// complete or not at all.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -296,6 +295,7 @@ pub fn read_time(path: &Path) -> Result<f64> {
         .map_err(|_| bad("missing dataset /header/time".into()))
 }
 
+/// Reads a snapshot, checking every dataset's presence and shape.
 pub fn read(path: &Path) -> Result<Snapshot> {
     hdf5::silence_errors(true);
     if !path.is_file() {

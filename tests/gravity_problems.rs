@@ -206,3 +206,40 @@ fn p1_cylinder_standard_form_blows_up_and_average_h_does_not() {
     println!("|P| at most {p_average:.2e} (average-h), {p_standard:.2e} (standard)");
     assert!(p_average < 1e-2 && p_standard < 1e-2);
 }
+
+/// `validate gravity` keeps each run as it ends: run again, the suite reads a kept run
+/// back (the same figures to the bit, the run not repeated); a kept file of other inputs,
+/// or one cut short, is replaced by a fresh run.
+#[test]
+fn gravity_suite_keeps_finished_runs_and_replaces_stale_or_broken_ones() {
+    use lodestar::validate::gravity::{kept, FreefallRun};
+    let dir = tempfile::tempdir().unwrap();
+    let times = [0.25, 0.5];
+    let runs = std::cell::Cell::new(0);
+    let run = || {
+        runs.set(runs.get() + 1);
+        freefall_errors(1000, &times, false)
+    };
+    let keep = |inputs: &str| -> FreefallRun { kept(dir.path(), "h4", inputs, run).unwrap() };
+    let first = keep("H4 n 1000");
+    assert_eq!(runs.get(), 1);
+    assert!(first.counters.particle_updates > 0);
+    let again = keep("H4 n 1000");
+    assert_eq!(runs.get(), 1, "a finished run is read, not repeated");
+    assert_eq!(again, first, "floats kept to the bit");
+    let other = keep("H4 n 2000");
+    assert_eq!(runs.get(), 2, "a kept run of other inputs is replaced");
+    assert_eq!(other.errors, first.errors);
+    let path = dir.path().join("h4.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, &text[..text.len() / 2]).unwrap();
+    keep("H4 n 2000");
+    assert_eq!(runs.get(), 3, "a kept file cut short is replaced");
+    keep("H4 n 2000");
+    assert_eq!(runs.get(), 3);
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names, ["h4.toml"], "no partial file is left");
+}

@@ -1,17 +1,20 @@
-//! `lodestar validate gravity`: tests.md G1, H3, H4 and S3 at their full sizes, and the
-//! measurements the CI tests share at reduced sizes.
+//! `lodestar validate gravity`: tests.md G1, H3, H4, S3, S5 and P1 at their full sizes, and
+//! the measurements the CI tests share at reduced sizes. The suite's runs are kept on disk as
+//! they end ([`kept`]), so a suite run again after an interruption redoes only the rest.
 
 use super::Report;
 use crate::diagnostics::totals;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::gravity::{compute_gravity, direct_sum};
 use crate::params::{Formalism, GravityBoundary, GravityParams};
 use crate::particles::{Active, Particles};
 use crate::setup::gravity::{cylinder, evrard, freefall, gravity_sphere, Cylinder};
 use crate::setup::Lattice;
 use crate::simulation::{Counters, Simulation};
-use crate::snapshot::IntegratorState;
+use crate::snapshot::{write_atomic, IntegratorState};
 use lodestar_kernels::Simd;
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+use std::path::Path;
 
 /// The boundary of the open-space problems (no periodic box, so either gives the same).
 const OPEN: GravityBoundary = GravityBoundary::MinimumImage;
@@ -23,6 +26,46 @@ fn open(theta: f64) -> GravityParams {
         boundary: OPEN,
         ..GravityParams::default()
     }
+}
+
+/// A finished run as kept on disk: what made it and what it gave.
+#[derive(Serialize, Deserialize)]
+struct Kept<T> {
+    inputs: String,
+    result: T,
+}
+
+/// What `run` gives, kept as `dir/NAME.toml` once it has ended. Where that file already holds
+/// a result made from the same `inputs` (a description of the run, to which the version is
+/// added), it is read back instead and `run` is not called: so `validate gravity` run again
+/// after an interruption redoes only the runs it had not finished (each takes seconds to a
+/// few minutes; one cut short starts afresh). A file from other inputs, or one that does not
+/// read, is replaced. Floats are written as the shortest decimal that reads back to the same
+/// bits, so a kept result is the result.
+pub fn kept<T: Serialize + DeserializeOwned>(
+    dir: &Path,
+    name: &str,
+    inputs: &str,
+    run: impl FnOnce() -> Result<T>,
+) -> Result<T> {
+    let path = dir.join(format!("{name}.toml"));
+    let inputs = format!("lodestar {}: {inputs}", env!("CARGO_PKG_VERSION"));
+    if let Ok(text) = std::fs::read_to_string(&path) {
+        if let Ok(k) = toml::from_str::<Kept<T>>(&text) {
+            if k.inputs == inputs {
+                println!("kept {}", path.display());
+                return Ok(k.result);
+            }
+        }
+    }
+    println!("running {name} ({inputs})");
+    let result = run()?;
+    let k = Kept { inputs, result };
+    let text = toml::to_string(&k)
+        .map_err(|e| Error::Usage(format!("{}: cannot write the result: {e}", path.display())))?;
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    write_atomic(&path, text.as_bytes())?;
+    Ok(k.result)
 }
 
 /// The G1 figures at one opening angle.
@@ -138,7 +181,7 @@ pub fn measured_free_fall_time(p: &Particles) -> f64 {
 
 /// What an H4 run gives: the errors of the 10%, 50%, 90% mass radii against the exact
 /// collapse at each t/t_ff, and the work and wall time it took.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FreefallRun {
     pub errors: Vec<[f64; 3]>,
     pub counters: Counters,
@@ -173,7 +216,7 @@ pub fn freefall_errors(n: usize, times: &[f64], block: bool) -> Result<FreefallR
 /// H3 figures: the largest relative drift of the total energy up to t_end, the initial
 /// potential energy, the times of the kinetic and thermal maxima (sampled every 0.05), and
 /// (E_kin, E_th, E_pot) at t = 0.9 if the run gets there; the setup's particle count.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EvrardFigures {
     pub particles: usize,
     pub drift: f64,
@@ -231,7 +274,7 @@ pub fn evrard_figures(n: usize, t_end: f64) -> Result<EvrardFigures> {
 
 /// What an S3 run gives: the formation time of the first sink in units of the measured t_ff
 /// (NaN if none by 1.02 t_ff), the mass error at 1.05 t_ff, and the work and wall time.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SinkFormation {
     pub t_form: f64,
     pub mass_error: f64,
@@ -271,7 +314,7 @@ pub fn sink_formation(n: usize, block: bool) -> Result<SinkFormation> {
 }
 
 /// One sample of a cylinder run (tests.md P1).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CylinderSample {
     pub time: f64,
     /// total energy of the gas and the sinks, as in the log (the paper's Fig. 2)
@@ -375,8 +418,19 @@ pub fn cylinder_contrast(
 /// Runs G1 (10³ and 10⁵ particles, θ = 0.3–1), H4 (10⁴), H3 (10⁴ to t = 3), S3 (4000) and S5
 /// (H4 and S3 again with block steps, with the work each scheme took) and P1's contrast of
 /// the two formalisms (16 000 particles to t = 10), printing each figure beside its target;
-/// `quick` takes a tenth of the particles (P1: 8000 to t = 4.25).
-pub fn gravity(quick: bool) -> Result<Report> {
+/// `quick` takes a tenth of the particles (P1: 8000 to t = 4.25). Each run that evolves is
+/// kept in `out/gravity/` as it ends ([`kept`]), and read back when the suite is run again.
+pub fn gravity(out: &Path, quick: bool) -> Result<Report> {
+    let dir = out.join("gravity");
+    let s3 = |n: usize, block: bool| {
+        let steps = if block { "block" } else { "global" };
+        kept(
+            &dir,
+            &format!("s3_{steps}"),
+            &format!("S3 n {n}, {steps} steps"),
+            || sink_formation(n, block),
+        )
+    };
     let scale = |n: usize| if quick { n / 10 } else { n };
     let mut r = Report::default();
     let show = |r: &Report, from: usize| print!("{}", r.tail(from).render());
@@ -424,7 +478,13 @@ pub fn gravity(quick: bool) -> Result<Report> {
     let from = r.checks.len();
     let times = [0.25, 0.5, 0.75, 0.9];
     let n = scale(10_000).max(1000);
-    for (t, errs) in times.iter().zip(freefall_errors(n, &times, false)?.errors) {
+    let h4 = kept(
+        &dir,
+        "h4",
+        &format!("H4 n {n} to {times:?} t_ff, global"),
+        || freefall_errors(n, &times, false),
+    )?;
+    for (t, errs) in times.iter().zip(h4.errors) {
         let tol = if *t > 0.8 { 0.03 } else { 0.01 };
         for (f, e) in [0.1, 0.5, 0.9].iter().zip(errs) {
             r.add(
@@ -439,7 +499,9 @@ pub fn gravity(quick: bool) -> Result<Report> {
 
     let from = r.checks.len();
     let n = scale(10_000).max(1000);
-    let ev = evrard_figures(n, 3.0)?;
+    let ev = kept(&dir, "h3", &format!("H3 n {n} to t 3"), || {
+        evrard_figures(n, 3.0)
+    })?;
     r.add(
         format!("H3 N {n}: max |ΔE/E| to t = 3"),
         ev.drift,
@@ -483,7 +545,7 @@ pub fn gravity(quick: bool) -> Result<Report> {
         t_form,
         mass_error: dm,
         ..
-    } = sink_formation(n, false)?;
+    } = s3(n, false)?;
     r.add(
         format!("S3 N {n}: sink formation t/t_ff"),
         t_form,
@@ -500,8 +562,16 @@ pub fn gravity(quick: bool) -> Result<Report> {
     let from = r.checks.len();
     let n = scale(10_000).max(1000);
     let times = [0.5, 0.75, 0.9, 0.95];
-    let global = freefall_errors(n, &times, false)?;
-    let blocks = freefall_errors(n, &times, true)?;
+    let s5 = |block: bool| {
+        let steps = if block { "block" } else { "global" };
+        kept(
+            &dir,
+            &format!("s5_h4_{steps}"),
+            &format!("H4 n {n} to {times:?} t_ff, {steps} steps"),
+            || freefall_errors(n, &times, block),
+        )
+    };
+    let (global, blocks) = (s5(false)?, s5(true)?);
     let worst = global
         .errors
         .iter()
@@ -540,7 +610,7 @@ pub fn gravity(quick: bool) -> Result<Report> {
         3.0,
     );
     let n = scale(4000).max(1000);
-    let (g, b) = (sink_formation(n, false)?, sink_formation(n, true)?);
+    let (g, b) = (s3(n, false)?, s3(n, true)?);
     work(
         &mut r,
         format!("S3 N {n} to 1.05 t_ff"),
@@ -560,7 +630,14 @@ pub fn gravity(quick: bool) -> Result<Report> {
     // (docs/validation.md, P1)
     let from = r.checks.len();
     let (n, t_end) = if quick { (8000, 4.25) } else { (16_000, 10.0) };
-    let run = |formalism| cylinder_history(n, &Cylinder::sink_only(formalism), t_end, 0.05, 0.0);
+    let run = |formalism: Formalism| {
+        kept(
+            &dir,
+            &format!("p1_{formalism:?}").to_lowercase(),
+            &format!("P1 n {n}, {formalism:?}, sink only, to t {t_end} or E_tot > 0"),
+            || cylinder_history(n, &Cylinder::sink_only(formalism), t_end, 0.05, 0.0),
+        )
+    };
     let (average, standard) = (run(Formalism::AverageH)?, run(Formalism::Standard)?);
     let c = cylinder_contrast(&average, &standard, 2.0);
     r.add(
