@@ -426,7 +426,7 @@ pub fn gravity(out: &Path, quick: bool) -> Result<Report> {
         let steps = if block { "block" } else { "global" };
         kept(
             &dir,
-            &format!("s3_{steps}"),
+            &format!("s3_{n}_{steps}"),
             &format!("S3 n {n}, {steps} steps"),
             || sink_formation(n, block),
         )
@@ -480,7 +480,7 @@ pub fn gravity(out: &Path, quick: bool) -> Result<Report> {
     let n = scale(10_000).max(1000);
     let h4 = kept(
         &dir,
-        "h4",
+        &format!("h4_{n}"),
         &format!("H4 n {n} to {times:?} t_ff, global"),
         || freefall_errors(n, &times, false),
     )?;
@@ -499,9 +499,12 @@ pub fn gravity(out: &Path, quick: bool) -> Result<Report> {
 
     let from = r.checks.len();
     let n = scale(10_000).max(1000);
-    let ev = kept(&dir, "h3", &format!("H3 n {n} to t 3"), || {
-        evrard_figures(n, 3.0)
-    })?;
+    let ev = kept(
+        &dir,
+        &format!("h3_{n}"),
+        &format!("H3 n {n} to t 3"),
+        || evrard_figures(n, 3.0),
+    )?;
     r.add(
         format!("H3 N {n}: max |ΔE/E| to t = 3"),
         ev.drift,
@@ -566,7 +569,7 @@ pub fn gravity(out: &Path, quick: bool) -> Result<Report> {
         let steps = if block { "block" } else { "global" };
         kept(
             &dir,
-            &format!("s5_h4_{steps}"),
+            &format!("s5_h4_{n}_{steps}"),
             &format!("H4 n {n} to {times:?} t_ff, {steps} steps"),
             || freefall_errors(n, &times, block),
         )
@@ -633,8 +636,11 @@ pub fn gravity(out: &Path, quick: bool) -> Result<Report> {
     let run = |formalism: Formalism| {
         kept(
             &dir,
-            &format!("p1_{formalism:?}").to_lowercase(),
-            &format!("P1 n {n}, {formalism:?}, sink only, to t {t_end} or E_tot > 0"),
+            &format!("p1_{n}_{}", formalism.name()),
+            &format!(
+                "P1 n {n}, {}, sink only, to t {t_end} or E_tot > 0",
+                formalism.name()
+            ),
             || cylinder_history(n, &Cylinder::sink_only(formalism), t_end, 0.05, 0.0),
         )
     };
