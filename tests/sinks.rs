@@ -662,3 +662,62 @@ fn sink_gas_gravity_is_equal_and_opposite() {
         }
     }
 }
+
+/// The paper's contrast of §4.2 in the collapse, at 3000 particles in the cloud with a 5 au
+/// sink and the artificial resistivity off (α_B = 0; docs/validation.md, P2): after the sink
+/// forms (≈ 0.965 t_ff) the standard form (eqs 19–20) flings gas away from the sink faster
+/// than 5 km/s (at most 24 particles at once over 1.05–1.10 t_ff here, the fastest at
+/// 8.0 km/s; a run by hand gave 2, 8, 14, 16, 24 and 26 at 1.05, …, 1.10), while average-h
+/// (eqs 22–23) moves nothing away that fast (at most 0.97 km/s). At 1e4 particles the same
+/// flinging grows into the paper's explosion (770 particles, up to 39 km/s). About 8 minutes
+/// on 2 threads.
+#[test]
+fn collapse_without_resistivity_flings_gas_in_the_standard_form_only() {
+    use lodestar::params::Formalism;
+    use lodestar::setup::collapse::{collapse, CollapseOptions, UNITS};
+    let fastest_outflow = |formalism| {
+        let (p, mut params, summary) = collapse(&CollapseOptions {
+            n_sphere: 3000,
+            r_acc_au: 5.0,
+            formalism,
+            t_end_tff: 1.10,
+            dt_out_tff: 0.01,
+            ..CollapseOptions::default()
+        })
+        .unwrap();
+        let mhd = params.mhd.as_mut().unwrap();
+        mhd.resistivity_switch = false;
+        mhd.alpha_b = 0.0;
+        let mut sim = lodestar::setup::start(p, params).unwrap();
+        let v_fast = 5e5 / UNITS.uvel();
+        let (mut most, mut v_max) = (0, 0.0f64);
+        for k in 0..=110 {
+            sim.advance_to(0.01 * k as f64 * summary.t_ff).unwrap();
+            if k < 105 {
+                continue;
+            }
+            let (p, sinks) = (&sim.parts, &sim.parts.sinks);
+            assert_eq!(sinks.len(), 1, "one sink by 1.05 t_ff");
+            let (xs, vs) = (sinks.position(0), sinks.velocity(0));
+            let v_r: Vec<f64> = (0..p.len())
+                .map(|i| {
+                    let dx: [f64; 3] = std::array::from_fn(|d| p.pos[d][i] - xs[d]);
+                    let r = dx.iter().map(|c| c * c).sum::<f64>().sqrt();
+                    (0..3).map(|d| dx[d] * (p.vel[d][i] - vs[d])).sum::<f64>() / r
+                })
+                .collect();
+            most = most.max(v_r.iter().filter(|&&v| v > v_fast).count());
+            v_max = v_r.iter().copied().fold(v_max, f64::max);
+        }
+        (most, v_max * UNITS.uvel() / 1e5)
+    };
+    let (standard, standard_v) = fastest_outflow(Formalism::Standard);
+    let (average, average_v) = fastest_outflow(Formalism::AverageH);
+    println!(
+        "faster than 5 km/s away from the sink at 1.05–1.10 t_ff: standard {standard} \
+         (fastest {standard_v:.2} km/s), average-h {average} (fastest {average_v:.2} km/s)"
+    );
+    assert!(standard >= 8, "standard: {standard} particles flung");
+    assert_eq!(average, 0, "average-h flings {average} particles");
+    assert!(average_v < 3.0, "average-h: {average_v} km/s");
+}
