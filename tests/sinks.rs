@@ -673,6 +673,7 @@ fn sink_gas_gravity_is_equal_and_opposite() {
 /// on 2 threads.
 #[test]
 fn collapse_without_resistivity_flings_gas_in_the_standard_form_only() {
+    use lodestar::analysis::outflow::{outflow, OutflowOptions};
     use lodestar::params::Formalism;
     use lodestar::setup::collapse::{collapse, CollapseOptions, UNITS};
     let fastest_outflow = |formalism| {
@@ -689,25 +690,21 @@ fn collapse_without_resistivity_flings_gas_in_the_standard_form_only() {
         mhd.resistivity_switch = false;
         mhd.alpha_b = 0.0;
         let mut sim = lodestar::setup::start(p, params).unwrap();
-        let v_fast = 5e5 / UNITS.uvel();
         let (mut most, mut v_max) = (0, 0.0f64);
         for k in 0..=110 {
             sim.advance_to(0.01 * k as f64 * summary.t_ff).unwrap();
             if k < 105 {
                 continue;
             }
-            let (p, sinks) = (&sim.parts, &sim.parts.sinks);
-            assert_eq!(sinks.len(), 1, "one sink by 1.05 t_ff");
-            let (xs, vs) = (sinks.position(0), sinks.velocity(0));
-            let v_r: Vec<f64> = (0..p.len())
-                .map(|i| {
-                    let dx: [f64; 3] = std::array::from_fn(|d| p.pos[d][i] - xs[d]);
-                    let r = dx.iter().map(|c| c * c).sum::<f64>().sqrt();
-                    (0..3).map(|d| dx[d] * (p.vel[d][i] - vs[d])).sum::<f64>() / r
-                })
-                .collect();
-            most = most.max(v_r.iter().filter(|&&v| v > v_fast).count());
-            v_max = v_r.iter().copied().fold(v_max, f64::max);
+            assert_eq!(sim.parts.sinks.len(), 1, "one sink by 1.05 t_ff");
+            let options = OutflowOptions {
+                v_threshold: 5e5 / UNITS.uvel(),
+                disc_radius: 0.0,
+                max_radius: f64::INFINITY,
+            };
+            let f = outflow(&sim.parts, &sim.params.domain, &options);
+            most = most.max((f.mass / sim.parts.mass[0]).round() as usize);
+            v_max = v_max.max(f.v_max);
         }
         (most, v_max * UNITS.uvel() / 1e5)
     };

@@ -476,19 +476,24 @@ pub fn gravity(out: &Path, quick: bool) -> Result<Report> {
     show(&r, from);
 
     let from = r.checks.len();
-    let times = [0.25, 0.5, 0.75, 0.9];
-    let n = scale(10_000).max(1000);
-    let h4 = kept(
-        &dir,
-        &format!("h4_{n}"),
-        &format!("H4 n {n} to {times:?} t_ff, global"),
-        || freefall_errors(n, &times, false),
-    )?;
-    for (t, errs) in times.iter().zip(h4.errors) {
+    // one H4 collapse with each kind of step, sampled for H4 (to 0.9 t_ff) and S5 (to 0.95)
+    let times = [0.25, 0.5, 0.75, 0.9, 0.95];
+    let n_h4 = scale(10_000).max(1000);
+    let h4 = |block: bool| {
+        let steps = if block { "block" } else { "global" };
+        kept(
+            &dir,
+            &format!("h4_{n_h4}_{steps}"),
+            &format!("H4 n {n_h4} to {times:?} t_ff, {steps} steps"),
+            || freefall_errors(n_h4, &times, block),
+        )
+    };
+    let global = h4(false)?;
+    for (t, errs) in times.iter().zip(&global.errors).filter(|(t, _)| **t <= 0.9) {
         let tol = if *t > 0.8 { 0.03 } else { 0.01 };
-        for (f, e) in [0.1, 0.5, 0.9].iter().zip(errs) {
+        for (f, &e) in [0.1, 0.5, 0.9].iter().zip(errs) {
             r.add(
-                format!("H4 N {n}, t/t_ff {t}: r{:.0}% error", 100.0 * f),
+                format!("H4 N {n_h4}, t/t_ff {t}: r{:.0}% error", 100.0 * f),
                 e,
                 format!("|·| ≤ {tol}"),
                 e.abs() <= tol,
@@ -563,18 +568,7 @@ pub fn gravity(out: &Path, quick: bool) -> Result<Report> {
     );
     show(&r, from);
     let from = r.checks.len();
-    let n = scale(10_000).max(1000);
-    let times = [0.5, 0.75, 0.9, 0.95];
-    let s5 = |block: bool| {
-        let steps = if block { "block" } else { "global" };
-        kept(
-            &dir,
-            &format!("s5_h4_{n}_{steps}"),
-            &format!("H4 n {n} to {times:?} t_ff, {steps} steps"),
-            || freefall_errors(n, &times, block),
-        )
-    };
-    let (global, blocks) = (s5(false)?, s5(true)?);
+    let blocks = h4(true)?;
     let worst = global
         .errors
         .iter()
@@ -582,7 +576,7 @@ pub fn gravity(out: &Path, quick: bool) -> Result<Report> {
         .flat_map(|(g, b)| (0..3).map(move |k| ((1.0 + b[k]) / (1.0 + g[k]) - 1.0).abs()))
         .fold(0.0f64, f64::max);
     r.add(
-        format!("S5 H4 N {n}: block vs global radii to 0.95 t_ff"),
+        format!("S5 H4 N {n_h4}: block vs global radii to 0.95 t_ff"),
         worst,
         "≤ 0.005",
         worst <= 5e-3,
@@ -607,7 +601,7 @@ pub fn gravity(out: &Path, quick: bool) -> Result<Report> {
         };
     work(
         &mut r,
-        format!("H4 N {n} to 0.95 t_ff"),
+        format!("H4 N {n_h4} to 0.95 t_ff"),
         (&global.counters, global.wall_seconds),
         (&blocks.counters, blocks.wall_seconds),
         3.0,
