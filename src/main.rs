@@ -174,8 +174,8 @@ enum Command {
     /// (`mhd`: tests.md M1–M7, a few hours on 2 cores, `--quick` ~1/10;
     /// `gravity`: G1, H4, H3, S3, S5 (block against global steps) and P1 (the cylinder's
     /// two formalisms), about 20 minutes, `--quick` a tenth of the particles; `collapse`:
-    /// tests.md P2 with both formalisms, N_sphere = 3e4 and r_acc = 1 au, `--quick` 1e4 and
-    /// 5 au). Run again after an interruption, each mhd and collapse run resumes from its
+    /// tests.md P2 with both formalisms, with the paper's resistivity and without, N_sphere =
+    /// 3e4 and r_acc = 1 au, `--quick` 1e4 and 5 au). Run again after an interruption, each mhd and collapse run resumes from its
     /// newest snapshot in `--out`, and the gravity suite reads the runs it finished there
     /// (`--out`/gravity/*.toml) and redoes the rest
     Validate {

@@ -375,21 +375,23 @@ fn carry_psi_over_keeps_psi_itself() {
     }
 }
 
-/// `validate collapse`'s runs resume: with the newest snapshot lost (an interruption as it
-/// was written) a second validate goes on from the one before and ends with the same
-/// particles, the same outflow at the check and the same count of particle-updates as the
+/// `validate collapse`'s runs resume (here one without resistivity, in its own folder): with
+/// the newest snapshot lost (an interruption as it was written) a second validate goes on
+/// from the one before and ends with the same particles, the same outflow at the check and the same count of particle-updates as the
 /// uninterrupted run; a third, with nothing left to do, reads the finished run.
 #[test]
 fn validate_collapse_run_resumes_where_it_stopped() {
     use lodestar::setup::collapse::CollapseOptions;
-    use lodestar::validate::collapse::collapse_run;
+    use lodestar::validate::collapse::{collapse_run, Resistivity};
     let tmp = tempfile::tempdir().unwrap();
     let o = CollapseOptions {
         n_sphere: 1000,
         ..CollapseOptions::default()
     };
-    let whole = collapse_run(&o, 0.012, 0.02, tmp.path()).unwrap();
-    let dir = tmp.path().join("average-h");
+    let whole = collapse_run(&o, Resistivity::Off, 0.012, 0.02, tmp.path()).unwrap();
+    let dir = tmp.path().join("no-resistivity").join("average-h");
+    let toml = std::fs::read_to_string(dir.join("run.toml")).unwrap();
+    assert!(toml.contains("resistivity_switch = false") && toml.contains("alpha_b = 0.0"));
     let snaps = list_snapshots(&dir).unwrap();
     // outputs at 0.005, 0.010, 0.012 (the check), 0.017 and 0.020 t_ff: the newest two kept
     let kept: Vec<usize> = snaps.iter().map(|s| s.0).collect();
@@ -400,7 +402,7 @@ fn validate_collapse_run_resumes_where_it_stopped() {
     let modified = |p: &Path| std::fs::metadata(p).unwrap().modified().unwrap();
     let kept_written = [&snaps[1].1, &dir.join("check.h5")].map(|p| modified(p));
     for pass in ["resumed", "read"] {
-        let run = collapse_run(&o, 0.012, 0.02, tmp.path()).unwrap();
+        let run = collapse_run(&o, Resistivity::Off, 0.012, 0.02, tmp.path()).unwrap();
         // what came before the lost snapshot is not written again
         let now = [&snaps[1].1, &dir.join("check.h5")].map(|p| modified(p));
         assert_eq!(now, kept_written, "{pass}: the run started afresh");

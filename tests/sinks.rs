@@ -676,6 +676,7 @@ fn collapse_without_resistivity_flings_gas_in_the_standard_form_only() {
     use lodestar::analysis::outflow::{outflow, OutflowOptions};
     use lodestar::params::Formalism;
     use lodestar::setup::collapse::{collapse, CollapseOptions, UNITS};
+    use lodestar::validate::collapse::Resistivity;
     let fastest_outflow = |formalism| {
         let (p, mut params, summary) = collapse(&CollapseOptions {
             n_sphere: 3000,
@@ -686,9 +687,7 @@ fn collapse_without_resistivity_flings_gas_in_the_standard_form_only() {
             ..CollapseOptions::default()
         })
         .unwrap();
-        let mhd = params.mhd.as_mut().unwrap();
-        mhd.resistivity_switch = false;
-        mhd.alpha_b = 0.0;
+        Resistivity::Off.apply(&mut params);
         let mut sim = lodestar::setup::start(p, params).unwrap();
         let (mut most, mut v_max) = (0, 0.0f64);
         for k in 0..=110 {

@@ -2,15 +2,18 @@
 //! goes from the setup through sink formation, average-h to 1.05 t_ff (issue 6: carry on at
 //! least that far where Phantom stops at 1.022), standard to 1.03; the checks are the sink's
 //! formation time, and at 1.021 t_ff the outflow: its speeds, its balance across the disc
-//! plane, and the contrast between average-h and standard. Each run lives in
-//! `OUT/<formalism>/` (its setup, its newest snapshots, `check.h5` at the check time for
-//! pictures, and `progress.ev`) and resumes from there after an interruption.
+//! plane, and the contrast between average-h and standard. Both formalisms then run again
+//! without artificial resistivity to 1.08 t_ff, where the standard form explodes at 1e4
+//! particles (docs/validation.md, P2) and average-h does not. Each run lives in
+//! `OUT/<formalism>/` (`OUT/no-resistivity/<formalism>/` without resistivity: its setup, its
+//! newest snapshots, `check.h5` at the check time for pictures, and `progress.ev`) and
+//! resumes from there after an interruption.
 
 use super::Report;
 use crate::analysis::outflow::{outflow, Outflow, OutflowOptions};
 use crate::error::{Error, Result};
 use crate::evlog::{self, EvLog};
-use crate::params::Formalism;
+use crate::params::{Formalism, RunParams};
 use crate::setup::collapse::{collapse, CollapseOptions, UNITS};
 use crate::simulation::{newest_readable, Simulation};
 use crate::snapshot::{self, snapshot_path};
@@ -33,6 +36,33 @@ pub struct CollapseRun {
     pub failure: Option<String>,
     /// the outflow at the check time, in km/s and M_⊙ (None if the run stopped before)
     pub at_check: Option<Outflow>,
+}
+
+/// The artificial resistivity of a collapse run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Resistivity {
+    /// the paper's: the Tricco & Price (2013) switch with the fast-speed signal (spec §6.2)
+    Paper,
+    /// none: α_B = 0 and no switch
+    Off,
+}
+
+impl Resistivity {
+    /// Sets the resistivity of `params` (a setup's, which has the paper's).
+    pub fn apply(self, params: &mut RunParams) {
+        if let (Resistivity::Off, Some(mhd)) = (self, params.mhd.as_mut()) {
+            mhd.resistivity_switch = false;
+            mhd.alpha_b = 0.0;
+        }
+    }
+
+    /// The run folder of `formalism` under `out`.
+    fn dir(self, out: &Path, formalism: Formalism) -> std::path::PathBuf {
+        match self {
+            Resistivity::Paper => out.join(formalism.name()),
+            Resistivity::Off => out.join("no-resistivity").join(formalism.name()),
+        }
+    }
 }
 
 /// Interval between the snapshots a run keeps for its resume \[t_ff\].
@@ -76,13 +106,15 @@ impl Progress {
     }
 }
 
-/// Runs the collapse of `o` to `t_end` t_ff in `OUT/<formalism>/`, recording the outflow at
-/// `t_check` t_ff. Every 0.005 t_ff it writes a snapshot (keeping the newest two and the
-/// setup's) and a row of `progress.ev`, so that a validate run again after an interruption
-/// resumes from the newest ([`super::set_up_or_keep`]), with the wall time and the work of
-/// every invocation summed; a finished run is only read.
+/// Runs the collapse of `o` with `resistivity` to `t_end` t_ff in its folder under `out`
+/// ([`Resistivity::dir`]), recording the outflow at `t_check` t_ff. Every 0.005 t_ff it
+/// writes a snapshot (keeping the newest two and the setup's) and a row of `progress.ev`, so
+/// that a validate run again after an interruption resumes from the newest
+/// ([`super::set_up_or_keep`]), with the wall time and the work of every invocation summed;
+/// a finished run is only read.
 pub fn collapse_run(
     o: &CollapseOptions,
+    resistivity: Resistivity,
     t_check: f64,
     t_end: f64,
     out: &Path,
@@ -92,10 +124,12 @@ pub fn collapse_run(
         dt_out_tff: STEP_TFF,
         ..*o
     };
-    let (p, params, summary) = collapse(&o)?;
+    let (p, mut params, summary) = collapse(&o)?;
+    resistivity.apply(&mut params);
     let t_ff = summary.t_ff;
     let rho_sink = params.sinks.map_or(f64::INFINITY, |s| s.rho_crit);
-    let dir = out.join(o.formalism.name());
+    let dir = resistivity.dir(out, o.formalism);
+    let label = dir.strip_prefix(out).unwrap_or(&dir).display().to_string();
     let progress_path = dir.join(PROGRESS);
     let resume = super::set_up_or_keep(&dir, (p, params))?;
     let snaps = snapshot::list_snapshots(&dir)?;
@@ -173,7 +207,7 @@ pub fn collapse_run(
         if index % 10 == 0 || sink_formed {
             println!(
                 "{}: t = {:.3} t_ff, rho_max = {:.2e} g/cm^3, {} sinks, {:.0} s, {:.3e} particle-updates",
-                o.formalism.name(),
+                label,
                 row.time / t_ff,
                 row.rho_max * UNITS.udens(),
                 row.n_sinks,
@@ -214,28 +248,40 @@ pub fn collapse_run(
     Ok(run)
 }
 
-/// How far the average-h run goes \[t_ff\].
+/// How far the average-h run goes with the paper's resistivity \[t_ff\].
 const AVERAGE_H_END: f64 = 1.05;
+/// When the runs without resistivity are checked, and end \[t_ff\]: 0.02 t_ff into the
+/// standard form's explosion at 1e4 particles (docs/validation.md, P2).
+const NO_RESISTIVITY_END: f64 = 1.08;
 
-/// Both formalisms at `n_sphere` (r_acc = `r_acc_au`), checked against tests.md P2.
+/// Both formalisms at `n_sphere` (r_acc = `r_acc_au`), with the paper's resistivity and
+/// without, checked against tests.md P2.
 pub fn validate(out: &Path, n_sphere: usize, r_acc_au: f64) -> Result<Report> {
     let mut r = Report::default();
-    let mut runs = Vec::new();
-    for formalism in [Formalism::AverageH, Formalism::Standard] {
+    for (resistivity, formalism) in [
+        (Resistivity::Paper, Formalism::AverageH),
+        (Resistivity::Paper, Formalism::Standard),
+        (Resistivity::Off, Formalism::AverageH),
+        (Resistivity::Off, Formalism::Standard),
+    ] {
         let o = CollapseOptions {
             n_sphere,
             r_acc_au,
             formalism,
             ..CollapseOptions::default()
         };
-        let t_end = match formalism {
-            Formalism::AverageH => AVERAGE_H_END,
-            Formalism::Standard => 1.03,
+        let (t_check, t_end) = match (resistivity, formalism) {
+            (Resistivity::Paper, Formalism::AverageH) => (1.021, AVERAGE_H_END),
+            (Resistivity::Paper, Formalism::Standard) => (1.021, 1.03),
+            (Resistivity::Off, _) => (NO_RESISTIVITY_END, NO_RESISTIVITY_END),
         };
-        let run = collapse_run(&o, 1.021, t_end, out)?;
+        let run = collapse_run(&o, resistivity, t_check, t_end, out)?;
+        let label = match resistivity {
+            Resistivity::Paper => formalism.name().to_string(),
+            Resistivity::Off => format!("{} without resistivity", formalism.name()),
+        };
         println!(
-            "{}: sink at {:.4} t_ff, rho_max = rho_sink after {:.0} s, {:.3e} particle-updates in {:.0} s, reached {:.4} t_ff{}",
-            formalism.name(),
+            "{label}: sink at {:.4} t_ff, rho_max = rho_sink after {:.0} s, {:.3e} particle-updates in {:.0} s, reached {:.4} t_ff{}",
             run.t_sink,
             run.wall_to_sink_density,
             run.particle_updates as f64,
@@ -244,55 +290,74 @@ pub fn validate(out: &Path, n_sphere: usize, r_acc_au: f64) -> Result<Report> {
             run.failure.as_ref().map_or(String::new(), |e| format!(" (stopped: {e})"))
         );
         let from = r.checks.len();
-        let name = |what: &str| format!("P2 {}, N_sphere {n_sphere}: {what}", formalism.name());
+        let name = |what: &str| format!("P2 {label}, N_sphere {n_sphere}: {what}");
         r.add(
             name("sink formation [t_ff]"),
             run.t_sink,
             "0.98–1.03",
             (0.98..=1.03).contains(&run.t_sink),
         );
-        if formalism == Formalism::AverageH {
-            r.add(
-                name("reached [t_ff], no timestep collapse"),
-                run.t_reached,
-                "≥ 1.05",
-                run.failure.is_none() && run.t_reached >= AVERAGE_H_END - 1e-9,
-            );
-            if let Some(f) = &run.at_check {
+        let at = |what: &str| name(&format!("{t_check} t_ff: {what}"));
+        match (resistivity, formalism) {
+            (Resistivity::Paper, Formalism::AverageH) => {
                 r.add(
-                    name("1.021 t_ff: 99th percentile |v| [km/s]"),
-                    f.v_p99,
-                    "< 10",
-                    f.v_p99 < 10.0,
+                    name("reached [t_ff], no timestep collapse"),
+                    run.t_reached,
+                    "≥ 1.05",
+                    run.failure.is_none() && run.t_reached >= AVERAGE_H_END - 1e-9,
                 );
-                let balance =
-                    (f.mass_above - f.mass_below).abs() / (f.mass_above + f.mass_below).max(1e-300);
+                if let Some(f) = &run.at_check {
+                    r.add(
+                        at("99th percentile |v| [km/s]"),
+                        f.v_p99,
+                        "< 10",
+                        f.v_p99 < 10.0,
+                    );
+                    let balance = (f.mass_above - f.mass_below).abs()
+                        / (f.mass_above + f.mass_below).max(1e-300);
+                    r.add(
+                        at("outflow imbalance above/below (|v_z| > 2 km/s)"),
+                        balance,
+                        "≤ 0.3",
+                        balance <= 0.3,
+                    );
+                    let peak = f.v_above.max(f.v_below);
+                    r.add(
+                        at("peak v_z [km/s]"),
+                        peak,
+                        "3–8",
+                        (3.0..=8.0).contains(&peak),
+                    );
+                }
+            }
+            // the explosion: the paper's "over 40 km/s" (§4.2), or a run that cannot go on
+            (_, Formalism::Standard) => {
+                let exploded =
+                    run.failure.is_some() || run.at_check.as_ref().is_some_and(|f| f.v_max > 20.0);
                 r.add(
-                    name("1.021 t_ff: outflow imbalance above/below (|v_z| > 2 km/s)"),
-                    balance,
-                    "≤ 0.3",
-                    balance <= 0.3,
-                );
-                let peak = f.v_above.max(f.v_below);
-                r.add(
-                    name("1.021 t_ff: peak v_z [km/s]"),
-                    peak,
-                    "3–8",
-                    (3.0..=8.0).contains(&peak),
+                    at("max |v| away from the sink [km/s] (or a crash)"),
+                    run.at_check.as_ref().map_or(f64::NAN, |f| f.v_max),
+                    "> 20, or a crash",
+                    exploded,
                 );
             }
-        } else {
-            let exploded =
-                run.failure.is_some() || run.at_check.as_ref().is_some_and(|f| f.v_max > 20.0);
-            r.add(
-                name("max |v| at 1.021 t_ff [km/s] (or a crash)"),
-                run.at_check.as_ref().map_or(f64::NAN, |f| f.v_max),
-                "> 20, or a crash",
-                exploded,
-            );
+            // without resistivity, average-h carries on with no explosion
+            (Resistivity::Off, Formalism::AverageH) => {
+                r.add(
+                    name("reached [t_ff], no timestep collapse"),
+                    run.t_reached,
+                    format!("≥ {NO_RESISTIVITY_END}"),
+                    run.failure.is_none() && run.t_reached >= NO_RESISTIVITY_END - 1e-9,
+                );
+                r.add(
+                    at("max |v| away from the sink [km/s]"),
+                    run.at_check.as_ref().map_or(f64::NAN, |f| f.v_max),
+                    "< 10",
+                    run.at_check.as_ref().is_some_and(|f| f.v_max < 10.0),
+                );
+            }
         }
         print!("{}", r.tail(from).render());
-        runs.push(run);
     }
     Ok(r)
 }
