@@ -313,8 +313,13 @@ pub fn validate(out: &Path, n_sphere: usize, r_acc_au: f64) -> Result<Report> {
                         "< 10",
                         f.v_p99 < 10.0,
                     );
-                    let balance = (f.mass_above - f.mass_below).abs()
-                        / (f.mass_above + f.mass_below).max(1e-300);
+                    // no outflow on either side is no balance: NaN, and missed
+                    let outflow_mass = f.mass_above + f.mass_below;
+                    let balance = if outflow_mass > 0.0 {
+                        (f.mass_above - f.mass_below).abs() / outflow_mass
+                    } else {
+                        f64::NAN
+                    };
                     r.add(
                         at("outflow imbalance above/below (|v_z| > 2 km/s)"),
                         balance,
