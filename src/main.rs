@@ -175,9 +175,9 @@ enum Command {
     /// `gravity`: G1, H4, H3, S3, S5 (block against global steps) and P1 (the cylinder's
     /// two formalisms), about 20 minutes, `--quick` a tenth of the particles; `collapse`:
     /// tests.md P2 with both formalisms, with the paper's resistivity and without, N_sphere =
-    /// 3e4 and r_acc = 1 au, `--quick` 1e4 and 5 au). Run again after an interruption, each mhd and collapse run resumes from its
-    /// newest snapshot in `--out`, and the gravity suite reads the runs it finished there
-    /// (`--out`/gravity/*.toml) and redoes the rest
+    /// 3e4 and r_acc = 1 au, `--quick` 1e4 and 5 au). Run again after an interruption, each
+    /// mhd and collapse run resumes from its newest snapshot in `--out`, and the gravity
+    /// suite reads the runs it finished there (`--out`/gravity/*.toml) and redoes the rest
     Validate {
         /// which suite
         #[arg(value_parser = ["mhd", "gravity", "collapse"])]

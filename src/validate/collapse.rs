@@ -3,8 +3,8 @@
 //! least that far where Phantom stops at 1.022), standard to 1.03; the checks are the sink's
 //! formation time, and at 1.021 t_ff the outflow: its speeds, its balance across the disc
 //! plane, and the contrast between average-h and standard. Both formalisms then run again
-//! without artificial resistivity to 1.08 t_ff, where the standard form explodes at 1e4
-//! particles (docs/validation.md, P2) and average-h does not. Each run lives in
+//! without artificial resistivity to 1.08 t_ff, by when the standard form's explosion has
+//! begun at 1e4 particles (docs/validation.md, P2) and average-h is quiet. Each run lives in
 //! `OUT/<formalism>/` (`OUT/no-resistivity/<formalism>/` without resistivity: its setup, its
 //! newest snapshots, `check.h5` at the check time for pictures, and `progress.ev`) and
 //! resumes from there after an interruption.
@@ -250,7 +250,7 @@ pub fn collapse_run(
 
 /// How far the average-h run goes with the paper's resistivity \[t_ff\].
 const AVERAGE_H_END: f64 = 1.05;
-/// When the runs without resistivity are checked, and end \[t_ff\]: 0.02 t_ff into the
+/// When the runs without resistivity are checked, and end \[t_ff\]: 0.01–0.02 t_ff into the
 /// standard form's explosion at 1e4 particles (docs/validation.md, P2).
 const NO_RESISTIVITY_END: f64 = 1.08;
 
