@@ -677,6 +677,12 @@ fn collapse_without_resistivity_flings_gas_in_the_standard_form_only() {
     use lodestar::params::Formalism;
     use lodestar::setup::collapse::{collapse, CollapseOptions, UNITS};
     use lodestar::validate::collapse::Resistivity;
+    // everything moving away from the sink faster than 5 km/s
+    let options = OutflowOptions {
+        v_threshold: 5e5 / UNITS.uvel(),
+        disc_radius: 0.0,
+        max_radius: f64::INFINITY,
+    };
     let fastest_outflow = |formalism| {
         let (p, mut params, summary) = collapse(&CollapseOptions {
             n_sphere: 3000,
@@ -696,11 +702,6 @@ fn collapse_without_resistivity_flings_gas_in_the_standard_form_only() {
                 continue;
             }
             assert_eq!(sim.parts.sinks.len(), 1, "one sink by 1.05 t_ff");
-            let options = OutflowOptions {
-                v_threshold: 5e5 / UNITS.uvel(),
-                disc_radius: 0.0,
-                max_radius: f64::INFINITY,
-            };
             let f = outflow(&sim.parts, &sim.params.domain, &options);
             most = most.max((f.mass / sim.parts.mass[0]).round() as usize);
             v_max = v_max.max(f.v_max);

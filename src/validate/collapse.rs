@@ -298,14 +298,17 @@ pub fn validate(out: &Path, n_sphere: usize, r_acc_au: f64) -> Result<Report> {
             (0.98..=1.03).contains(&run.t_sink),
         );
         let at = |what: &str| name(&format!("{t_check} t_ff: {what}"));
+        // average-h carries on, with either resistivity, where Phantom stops at 1.022 t_ff
+        if formalism == Formalism::AverageH {
+            r.add(
+                name("reached [t_ff], no timestep collapse"),
+                run.t_reached,
+                format!("≥ {t_end}"),
+                run.failure.is_none() && run.t_reached >= t_end - 1e-9,
+            );
+        }
         match (resistivity, formalism) {
             (Resistivity::Paper, Formalism::AverageH) => {
-                r.add(
-                    name("reached [t_ff], no timestep collapse"),
-                    run.t_reached,
-                    "≥ 1.05",
-                    run.failure.is_none() && run.t_reached >= AVERAGE_H_END - 1e-9,
-                );
                 if let Some(f) = &run.at_check {
                     r.add(
                         at("99th percentile |v| [km/s]"),
@@ -348,12 +351,6 @@ pub fn validate(out: &Path, n_sphere: usize, r_acc_au: f64) -> Result<Report> {
             }
             // without resistivity, average-h carries on with no explosion
             (Resistivity::Off, Formalism::AverageH) => {
-                r.add(
-                    name("reached [t_ff], no timestep collapse"),
-                    run.t_reached,
-                    format!("≥ {NO_RESISTIVITY_END}"),
-                    run.failure.is_none() && run.t_reached >= NO_RESISTIVITY_END - 1e-9,
-                );
                 r.add(
                     at("max |v| away from the sink [km/s]"),
                     run.at_check.as_ref().map_or(f64::NAN, |f| f.v_max),
