@@ -100,8 +100,8 @@ fn format_row(vals: &[f64]) -> String {
     format!("{}\n", cells.join(" "))
 }
 
-/// A value as a row holds it.
-fn printed(v: f64) -> f64 {
+/// A value as a row holds it (and reads back).
+pub fn printed(v: f64) -> f64 {
     format_cell(v).trim().parse().unwrap_or(v)
 }
 

@@ -377,8 +377,10 @@ fn carry_psi_over_keeps_psi_itself() {
 
 /// `validate collapse`'s runs resume (here one without resistivity, in its own folder): with
 /// the newest snapshot lost (an interruption as it was written) a second validate goes on
-/// from the one before and ends with the same particles, the same outflow at the check and the same count of particle-updates as the
-/// uninterrupted run; a third, with nothing left to do, reads the finished run.
+/// from the one before and ends with the same particles, the same outflow at the check, the
+/// same peak speed and the same count of particle-updates as the uninterrupted run; a third,
+/// with nothing left to do, reads the finished run; a progress log with other columns is an
+/// error naming it.
 #[test]
 fn validate_collapse_run_resumes_where_it_stopped() {
     use lodestar::setup::collapse::CollapseOptions;
@@ -413,7 +415,21 @@ fn validate_collapse_run_resumes_where_it_stopped() {
             format!("{:?}", whole.at_check),
             "{pass}"
         );
+        assert_eq!(
+            run.v_away_peak.to_bits(),
+            whole.v_away_peak.to_bits(),
+            "{pass}"
+        );
         let end = snapshot::read(&snapshot_path(&dir, 5)).unwrap();
         assert!(end.parts == last.parts, "{pass}: the run ends elsewhere");
     }
+    assert!(whole.v_away_peak > 0.0, "{}", whole.v_away_peak);
+    // a progress log without the speed column (an older lodestar's) is named, not misread
+    let progress = dir.join("progress.ev");
+    let old: String = std::fs::read_to_string(&progress)
+        .unwrap()
+        .replace("   [06 vmax_away]", "");
+    std::fs::write(&progress, old).unwrap();
+    let e = collapse_run(&o, Resistivity::Off, 0.012, 0.02, tmp.path()).unwrap_err();
+    assert!(e.to_string().contains("progress.ev: columns"), "{e}");
 }

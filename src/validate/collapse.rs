@@ -1,13 +1,14 @@
 //! `lodestar validate collapse`: tests.md P2 at reduced resolution, both formalisms. Each run
 //! goes from the setup through sink formation, average-h to 1.05 t_ff (issue 6: carry on at
 //! least that far where Phantom stops at 1.022), standard to 1.03; the checks are the sink's
-//! formation time, and at 1.021 t_ff the outflow: its speeds, its balance across the disc
-//! plane, and the contrast between average-h and standard. Both formalisms then run again
-//! without artificial resistivity to 1.08 t_ff, by when the standard form's explosion has
-//! begun at 1e4 particles (docs/validation.md, P2) and average-h is quiet. Each run lives in
-//! `OUT/<formalism>/` (`OUT/no-resistivity/<formalism>/` without resistivity: its setup, its
-//! newest snapshots, `check.h5` at the check time for pictures, and `progress.ev`) and
-//! resumes from there after an interruption.
+//! formation time, the average-h outflow at 1.021 t_ff (its speeds and its balance across the
+//! disc plane) and the standard form's explosion, by the largest speed away from the sink at
+//! any snapshot. Both formalisms then run again without artificial resistivity to 1.10 t_ff,
+//! by when the standard form's explosion has flung gas at its fastest at 1e4 particles
+//! (docs/validation.md, P2) and average-h is quiet. Each run lives in `OUT/<formalism>/`
+//! (`OUT/no-resistivity/<formalism>/` without resistivity: its setup, its newest snapshots,
+//! `check.h5` at the check time for pictures, and `progress.ev`) and resumes from there after
+//! an interruption.
 
 use super::Report;
 use crate::analysis::outflow::{outflow, Outflow, OutflowOptions};
@@ -36,6 +37,10 @@ pub struct CollapseRun {
     pub failure: Option<String>,
     /// the outflow at the check time, in km/s and M_⊙ (None if the run stopped before)
     pub at_check: Option<Outflow>,
+    /// the largest speed away from the sink within 2000 au at any of the run's snapshots
+    /// (every 0.005 t_ff) \[km/s\] (NaN if none): an explosion's peak, which passes as the
+    /// flung gas slows
+    pub v_away_peak: f64,
 }
 
 /// The artificial resistivity of a collapse run.
@@ -67,10 +72,18 @@ impl Resistivity {
 
 /// Interval between the snapshots a run keeps for its resume \[t_ff\].
 const STEP_TFF: f64 = 0.005;
-/// The run's progress, a row a snapshot (an `.ev` log): time, wall seconds, particle-updates,
-/// ρ_max and the number of sinks, summed over every invocation that worked on it.
+/// The run's progress, a row a snapshot (an `.ev` log): time, wall seconds and
+/// particle-updates summed over every invocation that worked on it, ρ_max, the number of
+/// sinks and the largest speed away from the sink ([`Outflow::v_max`]), in code units.
 const PROGRESS: &str = "progress.ev";
-const PROGRESS_COLUMNS: [&str; 5] = ["time", "wall_s", "particle_updates", "rhomax", "nsink"];
+const PROGRESS_COLUMNS: [&str; 6] = [
+    "time",
+    "wall_s",
+    "particle_updates",
+    "rhomax",
+    "nsink",
+    "vmax_away",
+];
 /// The snapshot at the check time, for the outflow figures and pictures.
 const CHECK: &str = "check.h5";
 
@@ -82,27 +95,65 @@ struct Progress {
     particle_updates: u64,
     rho_max: f64,
     n_sinks: usize,
+    v_away_max: f64,
 }
 
 impl Progress {
-    fn values(&self) -> Vec<f64> {
-        vec![
+    fn values(&self) -> [f64; PROGRESS_COLUMNS.len()] {
+        [
             self.time,
             self.wall_seconds,
             self.particle_updates as f64,
             self.rho_max,
             self.n_sinks as f64,
+            self.v_away_max,
         ]
     }
 
-    fn from_values(v: &[f64]) -> Self {
+    fn from_values(v: &[f64; PROGRESS_COLUMNS.len()]) -> Self {
         Progress {
             time: v[0],
             wall_seconds: v[1],
             particle_updates: v[2] as u64,
             rho_max: v[3],
             n_sinks: v[4] as usize,
+            v_away_max: v[5],
         }
+    }
+
+    /// The rows of the log at `path` (none if there is none), or an error naming a log with
+    /// other columns (an older lodestar's) or a short row.
+    fn read_log(path: &Path) -> Result<Vec<Self>> {
+        if !path.exists() {
+            return Ok(Vec::new());
+        }
+        let (names, rows) = evlog::read(path)?;
+        if names != PROGRESS_COLUMNS {
+            return Err(Error::Usage(format!(
+                "{}: columns {names:?}, where this lodestar writes {PROGRESS_COLUMNS:?}; \
+                 remove the run's folder to run it again",
+                path.display()
+            )));
+        }
+        rows.iter()
+            .map(|v| {
+                v.as_slice().try_into().map(Self::from_values).map_err(|_| {
+                    Error::Usage(format!("{}: a row of {} values", path.display(), v.len()))
+                })
+            })
+            .collect()
+    }
+}
+
+/// What the run's outflow is measured with: speeds above 2 km/s away from the sink count as
+/// outflow, within 2000 au of it, and the disc is the gas within 100 au.
+fn outflow_options() -> OutflowOptions {
+    let v_unit = UNITS.uvel() / 1e5;
+    let l_unit = UNITS.udist / AU_CM;
+    OutflowOptions {
+        v_threshold: 2.0 / v_unit,
+        disc_radius: 100.0 / l_unit,
+        max_radius: 2000.0 / l_unit,
     }
 }
 
@@ -136,15 +187,13 @@ pub fn collapse_run(
     let (mut index, _, snap) = newest_readable(if resume { &snaps } else { &snaps[..1] })?;
     // a resumed log keeps the rows up to the snapshot (the run redoes the rest)
     let mut log = if resume {
+        // an older lodestar's log is refused before it is cut
+        Progress::read_log(&progress_path)?;
         EvLog::resume(&progress_path, &PROGRESS_COLUMNS, snap.state.time)?
     } else {
         EvLog::create(&progress_path, &PROGRESS_COLUMNS)?
     };
-    let mut rows: Vec<Progress> = evlog::read(&progress_path)?
-        .1
-        .iter()
-        .map(|v| Progress::from_values(v))
-        .collect();
+    let mut rows = Progress::read_log(&progress_path)?;
     let (wall_before, updates_before) = rows
         .last()
         .map_or((0.0, 0), |r| (r.wall_seconds, r.particle_updates));
@@ -159,8 +208,10 @@ pub fn collapse_run(
         t_reached: 0.0,
         failure: None,
         at_check: None,
+        v_away_peak: f64::NAN,
     };
     let check_path = dir.join(CHECK);
+    let options = outflow_options();
     let step = STEP_TFF * t_ff;
     let done = |t: f64, at: f64| t >= at * t_ff * (1.0 - 1e-12);
     while !done(sim.state.time, t_end) {
@@ -200,8 +251,11 @@ pub fn collapse_run(
             particle_updates: updates_before + sim.counters.particle_updates,
             rho_max: sim.parts.rho.iter().copied().fold(0.0, f64::max),
             n_sinks: sim.parts.sinks.len(),
+            v_away_max: outflow(&sim.parts, &sim.params.domain, &options).v_max,
         };
-        log.append_values(&[row.values()])?;
+        // the row as the log holds it, so that a resumed run sums and compares the same
+        let row = Progress::from_values(&row.values().map(evlog::printed));
+        log.append_values(&[row.values().to_vec()])?;
         // a line every 0.05 t_ff and when the first sink forms, for runs of hours
         let sink_formed = rows.last().is_some_and(|r| r.n_sinks == 0) && row.n_sinks > 0;
         if index % 10 == 0 || sink_formed {
@@ -224,18 +278,13 @@ pub fn collapse_run(
     if let Some(&t) = sim.parts.sinks.t_form.first() {
         run.t_sink = t / t_ff;
     }
+    let v_unit = UNITS.uvel() / 1e5;
+    run.v_away_peak = v_unit * rows.iter().map(|r| r.v_away_max).fold(f64::NAN, f64::max);
     if check_path.exists() {
-        let v_unit = UNITS.uvel() / 1e5;
-        let l_unit = UNITS.udist / AU_CM;
-        let opts = OutflowOptions {
-            v_threshold: 2.0 / v_unit,
-            disc_radius: 100.0 / l_unit,
-            max_radius: 2000.0 / l_unit,
-        };
         let mut f = outflow(
             &snapshot::read(&check_path)?.parts,
             &sim.params.domain,
-            &opts,
+            &options,
         );
         for v in [&mut f.v_max, &mut f.v_above, &mut f.v_below, &mut f.v_p99] {
             *v *= v_unit;
@@ -250,9 +299,10 @@ pub fn collapse_run(
 
 /// How far the average-h run goes with the paper's resistivity \[t_ff\].
 const AVERAGE_H_END: f64 = 1.05;
-/// When the runs without resistivity are checked, and end \[t_ff\]: 0.01–0.02 t_ff into the
-/// standard form's explosion at 1e4 particles (docs/validation.md, P2).
-const NO_RESISTIVITY_END: f64 = 1.08;
+/// When the runs without resistivity end \[t_ff\]: at 1e4 particles the standard form's
+/// explosion begins between 1.05 and 1.08 t_ff, its fastest gas peaking 0.01–0.02 t_ff later
+/// (docs/validation.md, P2).
+const NO_RESISTIVITY_END: f64 = 1.10;
 
 /// Both formalisms at `n_sphere` (r_acc = `r_acc_au`), with the paper's resistivity and
 /// without, checked against tests.md P2.
@@ -298,6 +348,9 @@ pub fn validate(out: &Path, n_sphere: usize, r_acc_au: f64) -> Result<Report> {
             (0.98..=1.03).contains(&run.t_sink),
         );
         let at = |what: &str| name(&format!("{t_check} t_ff: {what}"));
+        let peak_name = name(&format!(
+            "largest |v| away from the sink to {t_end} t_ff [km/s] (within 2000 au, every {STEP_TFF} t_ff)"
+        ));
         // average-h carries on, with either resistivity, where Phantom stops at 1.022 t_ff
         if formalism == Formalism::AverageH {
             r.add(
@@ -340,23 +393,16 @@ pub fn validate(out: &Path, n_sphere: usize, r_acc_au: f64) -> Result<Report> {
             }
             // the explosion: the paper's "over 40 km/s" (§4.2), or a run that cannot go on
             (_, Formalism::Standard) => {
-                let exploded =
-                    run.failure.is_some() || run.at_check.as_ref().is_some_and(|f| f.v_max > 20.0);
                 r.add(
-                    at("max |v| away from the sink [km/s] (or a crash)"),
-                    run.at_check.as_ref().map_or(f64::NAN, |f| f.v_max),
+                    peak_name,
+                    run.v_away_peak,
                     "> 20, or a crash",
-                    exploded,
+                    run.failure.is_some() || run.v_away_peak > 20.0,
                 );
             }
             // without resistivity, average-h carries on with no explosion
             (Resistivity::Off, Formalism::AverageH) => {
-                r.add(
-                    at("max |v| away from the sink [km/s]"),
-                    run.at_check.as_ref().map_or(f64::NAN, |f| f.v_max),
-                    "< 10",
-                    run.at_check.as_ref().is_some_and(|f| f.v_max < 10.0),
-                );
+                r.add(peak_name, run.v_away_peak, "< 10", run.v_away_peak < 10.0);
             }
         }
         print!("{}", r.tail(from).render());
